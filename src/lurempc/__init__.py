@@ -1,0 +1,59 @@
+"""lurempc: robust control and MPC of constrained, sector-bounded Lur'e systems.
+
+The plant is x' = A x + G γ(H x) + B u with γ uncertain in the sector [0, β z] and
+polytopic constraints c_iᵀx + d_iᵀu ≤ 1. See :func:`design_linear_feedback`
+(Theorem 1) and :func:`design_terminal_region` (Theorem 2).
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from . import examples, nonlinearities
+from .certify import Certificate
+from .constraints import Constraints
+from .control import ControlLaw, Controller, LinearFeedback
+from .design import FeedbackDesign, design_linear_feedback, design_terminal_region
+from .ellipsoid import Ellipsoid
+from .errors import (
+    DimensionError,
+    InfeasibleError,
+    LurempcError,
+    MissingDependencyError,
+    OutsideRegionError,
+    SectorError,
+    SimulationError,
+    SolverError,
+    TableFormatError,
+    VerificationError,
+)
+from .system import LureSystem
+
+try:
+    __version__ = version("lurempc")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0"
+
+__all__ = [
+    "Certificate",
+    "ControlLaw",
+    "Controller",
+    "Constraints",
+    "DimensionError",
+    "Ellipsoid",
+    "FeedbackDesign",
+    "InfeasibleError",
+    "LinearFeedback",
+    "LureSystem",
+    "LurempcError",
+    "MissingDependencyError",
+    "OutsideRegionError",
+    "SectorError",
+    "SimulationError",
+    "SolverError",
+    "TableFormatError",
+    "VerificationError",
+    "design_linear_feedback",
+    "design_terminal_region",
+    "examples",
+    "nonlinearities",
+    "__version__",
+]

@@ -1,0 +1,164 @@
+r"""Solver-independent verification of the certificates the library returns.
+
+A solver reporting "optimal" is not a proof. Before a design, a table entry or an
+online gain is returned, the LMIs are evaluated with NumPy at the returned numbers
+(X, K, α, τ, with Y recomputed as K X so that the gain actually returned is the one
+checked) and their eigenvalues are tested against the stated margins below.
+
+Margins
+-------
+``SOLVE_MARGIN``
+    Strict LMIs (9), (26), (33c) are imposed in the solver as ``M ⪰ SOLVE_MARGIN · I``
+    and the constraint rows (10)/(27) with right-hand side ``1 − SOLVE_MARGIN``; the
+    point inclusion (33b) and the nesting (42) with the same back-off. This absorbs
+    the interior-point solver's feasibility error (≈ 1e-8 relative for Clarabel).
+``STRICT_TOL``
+    A strict LMI is accepted when its smallest eigenvalue is ≥ STRICT_TOL > 0.
+``ROW_TOL``
+    A row is accepted when ``(c_i + Kᵀ d_i)ᵀ X (c_i + Kᵀ d_i) ≤ 1 + ROW_TOL``; the same
+    tolerance applies to ``x_kᵀ X⁻¹ x_k ≤ 1`` and, relative to ‖X_{j−1}‖, to nesting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import lmi
+from ._validation import FloatArray
+from .constraints import Constraints
+from .errors import VerificationError
+from .system import LureSystem
+
+__all__ = ["Certificate", "certify", "SOLVE_MARGIN", "STRICT_TOL", "ROW_TOL"]
+
+SOLVE_MARGIN = 1e-7
+STRICT_TOL = 1e-10
+ROW_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The margins of a verified certificate (all ≥ 0 up to the stated tolerances).
+
+    Attributes
+    ----------
+    decrease_margin : float
+        λ_min of LMI (9) or (26) at the solution; must be ≥ STRICT_TOL.
+    row_margin : float
+        ``1 − max_i (c_i + Kᵀd_i)ᵀ X (c_i + Kᵀd_i)``; must be ≥ −ROW_TOL.
+    shape_margin : float
+        λ_min(X); must be > 0.
+    inclusion_margin : float or None
+        ``1 − x_kᵀ X⁻¹ x_k`` for the point of (33b), if any; must be ≥ −ROW_TOL.
+    nesting_margin : float or None
+        ``λ_min(X_{j−1} − X_j) / ‖X_{j−1}‖`` for (42), if any; must be ≥ −ROW_TOL.
+    """
+
+    decrease_margin: float
+    row_margin: float
+    shape_margin: float
+    inclusion_margin: float | None = None
+    nesting_margin: float | None = None
+
+    @property
+    def ok(self) -> bool:
+        """Whether every margin meets its tolerance."""
+        return not self.failures()
+
+    def failures(self) -> list[str]:
+        """Names of the margins that fail their tolerance."""
+        bad = []
+        if not self.decrease_margin >= STRICT_TOL:
+            bad.append("decrease_margin")
+        if not self.row_margin >= -ROW_TOL:
+            bad.append("row_margin")
+        if not self.shape_margin > 0.0:
+            bad.append("shape_margin")
+        if self.inclusion_margin is not None and not self.inclusion_margin >= -ROW_TOL:
+            bad.append("inclusion_margin")
+        if self.nesting_margin is not None and not self.nesting_margin >= -ROW_TOL:
+            bad.append("nesting_margin")
+        return bad
+
+    def as_dict(self) -> dict[str, float | None]:
+        return asdict(self)
+
+    def require(self, what: str) -> "Certificate":
+        """Return self, or raise :class:`VerificationError` naming the failed margins."""
+        bad = self.failures()
+        if bad:
+            raise VerificationError(
+                f"{what}: the numerical solution fails verification ({', '.join(bad)}): "
+                f"{self.as_dict()}. The solver's answer is not a certificate; "
+                "try a different tau or check the problem data.",
+                margins={k: v for k, v in self.as_dict().items() if v is not None},
+            )
+        return self
+
+
+def row_values(constraints: Constraints, X: FloatArray, K: FloatArray) -> FloatArray:
+    """``(c_i + Kᵀ d_i)ᵀ X (c_i + Kᵀ d_i)`` for every row i: the squared support (Lemma 1, eq. 7)."""
+    W = constraints.closed_loop_rows(K)
+    return np.einsum("ij,jk,ik->i", W, X, W)
+
+
+def certify(
+    system: LureSystem,
+    constraints: Constraints,
+    X: FloatArray,
+    K: FloatArray,
+    alpha: float,
+    tau: float,
+    *,
+    Q_half: FloatArray | None = None,
+    R_half: FloatArray | None = None,
+    point: FloatArray | None = None,
+    X_outer: FloatArray | None = None,
+) -> Certificate:
+    """Evaluate the LMIs at a numerical solution, independently of the solver.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, n)
+    K : ndarray, shape (m, n)
+        The gain of u = K x that will be returned (Y = K X is recomputed from it).
+    alpha, tau : float
+    Q_half, R_half : ndarray, optional
+        Square roots of Q and R: check (26) instead of (9).
+    point : ndarray, shape (n,), optional
+        Check (33b) for this state.
+    X_outer : ndarray, shape (n, n), optional
+        Check the nesting (42) against this outer shape matrix.
+
+    Returns
+    -------
+    Certificate
+        Call :meth:`Certificate.require` to raise on failure.
+    """
+    X = 0.5 * (X + X.T)
+    Y = K @ X
+    if Q_half is None:
+        M = lmi.sector_decrease(system, X, Y, alpha, tau)
+    else:
+        if R_half is None:
+            raise ValueError("certify: Q_half and R_half go together")
+        M = lmi.cost_decrease(system, Q_half, R_half, X, Y, alpha, tau)
+    decrease = float(np.linalg.eigvalsh(M).min())
+    shape = float(np.linalg.eigvalsh(X).min())
+    rows = row_values(constraints, X, K)
+    inclusion = None
+    if point is not None:
+        inclusion = 1.0 - float(point @ np.linalg.solve(X, point)) if shape > 0 else -np.inf
+    nest = None
+    if X_outer is not None:
+        scale = max(float(np.linalg.norm(X_outer, 2)), 1e-300)
+        nest = float(np.linalg.eigvalsh(X_outer - X).min()) / scale
+    return Certificate(
+        decrease_margin=decrease,
+        row_margin=1.0 - float(rows.max()),
+        shape_margin=shape,
+        inclusion_margin=inclusion,
+        nesting_margin=nest,
+    )

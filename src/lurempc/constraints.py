@@ -1,0 +1,186 @@
+"""Polytopic state and input constraints ``c_iᵀ x + d_iᵀ u ≤ 1`` (paper eq. 3–4)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ._validation import FloatArray, as_float_array, as_matrix, as_vector, frozen
+from .errors import DimensionError
+
+__all__ = ["Constraints"]
+
+Bound = float | None
+
+
+@dataclass(frozen=True, eq=False)
+class Constraints:
+    """Rows ``c_iᵀ x + d_iᵀ u ≤ 1``, i = 1..r (paper eq. 4).
+
+    Parameters
+    ----------
+    C : array_like, shape (r, n)
+        State coefficients c_iᵀ (row i).
+    D : array_like, shape (r, m)
+        Input coefficients d_iᵀ (row i).
+
+    Notes
+    -----
+    The right-hand side is 1, so the origin is strictly inside the polytope. Every
+    ellipsoid of the library is centred at 0; a row and its negation therefore give
+    the same LMI, and :meth:`lmi_rows` returns each such pair once.
+
+    Raises
+    ------
+    DimensionError
+        If C and D do not have the same number of rows, or a row is zero.
+    """
+
+    C: FloatArray
+    D: FloatArray
+
+    def __init__(self, C: ArrayLike, D: ArrayLike) -> None:
+        C_ = as_matrix("C", C, (None, None))
+        D_ = as_matrix("D", D, (C_.shape[0], None))
+        if C_.shape[0] == 0:
+            raise DimensionError("Constraints need at least one row")
+        zero = np.flatnonzero(~np.any(np.hstack([C_, D_]) != 0.0, axis=1))
+        if zero.size:
+            raise DimensionError(f"constraint row(s) {zero.tolist()} are zero (0 <= 1): remove them")
+        object.__setattr__(self, "C", frozen(C_))
+        object.__setattr__(self, "D", frozen(D_))
+
+    # -- constructors -----------------------------------------------------------------
+    @classmethod
+    def box(
+        cls,
+        n: int,
+        m: int,
+        *,
+        x_max: Sequence[Bound] | Bound | ArrayLike = None,
+        u_max: Sequence[Bound] | Bound | ArrayLike = None,
+    ) -> "Constraints":
+        """Symmetric box ``|x_j| ≤ x_max[j]``, ``|u_j| ≤ u_max[j]``.
+
+        Parameters
+        ----------
+        n, m : int
+            Numbers of states and inputs.
+        x_max, u_max : float, sequence of (float or None), or None
+            Per-component bounds; ``None`` or ``inf`` leaves a component unconstrained.
+            A scalar applies to every component.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> c = Constraints.box(4, 1, x_max=[np.pi/2, None, np.pi/2, None], u_max=1.5)
+        >>> c.r
+        6
+        """
+        rows_c: list[FloatArray] = []
+        rows_d: list[FloatArray] = []
+        for name, bounds, size, is_state in (("x_max", x_max, n, True), ("u_max", u_max, m, False)):
+            for j, b in enumerate(_expand_bounds(name, bounds, size)):
+                if b is None:
+                    continue
+                e = np.zeros(size)
+                e[j] = 1.0 / b
+                for sign in (1.0, -1.0):
+                    c = sign * e if is_state else np.zeros(n)
+                    d = np.zeros(m) if is_state else sign * e
+                    rows_c.append(c)
+                    rows_d.append(d)
+        if not rows_c:
+            raise ValueError("Constraints.box needs at least one finite bound")
+        return cls(np.array(rows_c), np.array(rows_d))
+
+    @classmethod
+    def from_polytope(
+        cls, F: ArrayLike, E: ArrayLike, b: ArrayLike
+    ) -> "Constraints":
+        """Constraints ``F x + E u ≤ b`` with b > 0, normalised to right-hand side 1.
+
+        Raises
+        ------
+        ValueError
+            If some b_i ≤ 0: the origin must be an interior point (every design here
+            uses ellipsoids centred at 0).
+        """
+        F_ = as_matrix("F", F, (None, None))
+        E_ = as_matrix("E", E, (F_.shape[0], None))
+        b_ = as_vector("b", b, F_.shape[0])
+        if np.any(b_ <= 0.0):
+            bad = np.flatnonzero(b_ <= 0.0).tolist()
+            raise ValueError(
+                f"b must be > 0 in every row (the origin must be interior); rows {bad} are not"
+            )
+        return cls(F_ / b_[:, None], E_ / b_[:, None])
+
+    # -- queries ----------------------------------------------------------------------
+    @property
+    def r(self) -> int:
+        """Number of rows."""
+        return int(self.C.shape[0])
+
+    @property
+    def n(self) -> int:
+        return int(self.C.shape[1])
+
+    @property
+    def m(self) -> int:
+        return int(self.D.shape[1])
+
+    def check_dimensions(self, n: int, m: int) -> None:
+        """Raise :class:`DimensionError` unless the rows fit a plant with n states, m inputs."""
+        if (self.n, self.m) != (n, m):
+            raise DimensionError(
+                f"constraints are for n={self.n}, m={self.m} but the system has n={n}, m={m}"
+            )
+
+    def lmi_rows(self) -> tuple[FloatArray, FloatArray]:
+        """The rows with each ±pair kept once: (C, D) of shape (r', n), (r', m)."""
+        keep: list[int] = []
+        W = np.hstack([self.C, self.D])
+        for i, w in enumerate(W):
+            if not any(np.allclose(w, -W[j], rtol=1e-12, atol=1e-15) or np.allclose(w, W[j], rtol=1e-12, atol=1e-15) for j in keep):
+                keep.append(i)
+        return self.C[keep], self.D[keep]
+
+    def closed_loop_rows(self, K: ArrayLike) -> FloatArray:
+        """``C + D K``, shape (r, n): row i is (c_i + K ᵀ d_i)ᵀ for the law u = K x (6)."""
+        K_ = as_matrix("K", K, (self.m, self.n))
+        return self.C + self.D @ K_
+
+    def values(self, x: ArrayLike, u: ArrayLike) -> FloatArray:
+        """Row values ``c_iᵀ x + d_iᵀ u``; x (..., n), u (..., m) → (..., r). Feasible iff ≤ 1."""
+        x_ = as_float_array("x", x)
+        u_ = as_float_array("u", u)
+        return x_ @ self.C.T + u_ @ self.D.T
+
+    def max_value(self, x: ArrayLike, u: ArrayLike) -> float:
+        """``max_i (c_iᵀ x + d_iᵀ u)`` over all rows (and all samples of a trajectory)."""
+        return float(np.max(self.values(x, u)))
+
+    def __repr__(self) -> str:
+        return f"Constraints(r={self.r}, n={self.n}, m={self.m})"
+
+
+def _expand_bounds(name: str, bounds: object, size: int) -> list[float | None]:
+    if bounds is None:
+        return [None] * size
+    arr = np.array(bounds, dtype=object).reshape(-1) if not np.isscalar(bounds) else np.array([bounds] * size, dtype=object)
+    if arr.size != size:
+        raise DimensionError(f"{name} must be a scalar or have {size} entries, got {arr.size}")
+    out: list[float | None] = []
+    for j, b in enumerate(arr):
+        if b is None or (np.isscalar(b) and np.isinf(float(b)) and float(b) > 0):  # type: ignore[arg-type]
+            out.append(None)
+            continue
+        v = float(as_float_array(f"{name}[{j}]", b))
+        if v <= 0.0:
+            raise ValueError(f"{name}[{j}] must be > 0 (or None for no bound), got {v}")
+        out.append(v)
+    return out

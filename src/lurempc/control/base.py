@@ -1,0 +1,133 @@
+"""The protocol every controller implements, and the law it returns.
+
+At each sampling instant t_k the simulator calls ``controller.law(t_k, x(t_k))`` and
+applies the returned :class:`ControlLaw` on [t_k, t_{k+1}): either a constant input
+(QIH-NMPC, eq. 21) or a state-feedback gain u(t) = K_k x(t) (eqs. 5, 34, 44). A law may
+carry a *switch* function g(x); the simulator then locates the instant at which g(x(t))
+crosses zero from above as a state event and asks the controller again (Algorithm 2,
+step 2). A controller with ``sample_time = None`` is continuous: it is asked only at
+t = 0 and at such events.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._validation import FloatArray, as_float_array, frozen, positive_scalar
+from ..errors import DimensionError
+
+__all__ = ["ControlLaw", "Controller", "SampleTime", "sampling_instants"]
+
+SampleTime = float | Sequence[float] | None
+"""A sampling period, an increasing sequence of sampling instants, or None (continuous)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ControlLaw:
+    """The law a controller applies from one sampling instant (or event) to the next.
+
+    Exactly one of ``gain`` and ``input`` is given.
+
+    Attributes
+    ----------
+    gain : ndarray, shape (m, n), optional
+        u(t) = gain @ x(t) (the paper's sign, u = K x).
+    input : ndarray, shape (m,), optional
+        u(t) = input, constant (zero-order hold).
+    switch : callable, optional
+        g(x) -> float. When g(x(t)) crosses 0 from above the simulator records a
+        switching event and calls ``law`` again at that instant.
+    info : mapping
+        Per-step statistics for the trajectory (e.g. ``status``, ``alpha``,
+        ``solver_time``, ``iterations``, ``index``, and ``fallback`` — True when the
+        controller kept a previous solution instead of a new one).
+    """
+
+    gain: FloatArray | None = None
+    input: FloatArray | None = None
+    switch: Callable[[FloatArray], float] | None = None
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if (self.gain is None) == (self.input is None):
+            raise ValueError("ControlLaw needs exactly one of gain= (u = K x) or input= (constant u)")
+        if self.gain is not None:
+            g = as_float_array("gain", self.gain)
+            if g.ndim != 2:
+                raise DimensionError(f"gain must be an (m, n) matrix, got shape {g.shape}")
+            object.__setattr__(self, "gain", frozen(g))
+        else:
+            u = as_float_array("input", self.input)
+            object.__setattr__(self, "input", frozen(np.atleast_1d(u)))
+
+    @property
+    def m(self) -> int:
+        return int(self.gain.shape[0] if self.gain is not None else self.input.shape[0])  # type: ignore[union-attr]
+
+    def input_at(self, x: FloatArray) -> FloatArray:
+        """The input u for state x (n,), or states (..., n) → (..., m)."""
+        if self.gain is not None:
+            return x @ self.gain.T
+        return np.broadcast_to(self.input, np.shape(x)[:-1] + (self.m,))  # type: ignore[arg-type]
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What the simulator needs of a controller.
+
+    Attributes
+    ----------
+    sample_time : float, sequence of float, or None
+        Period of the sampling instants t_k = k T, or the instants themselves (an
+        increasing sequence starting at 0, not necessarily equidistant), or None for a
+        continuous controller asked only at t = 0 and at switching events.
+    """
+
+    @property
+    def sample_time(self) -> SampleTime: ...
+
+    def reset(self) -> None:
+        """Forget any state kept from a previous run (warm starts, previous solutions)."""
+        ...
+
+    def law(self, t: float, x: FloatArray) -> ControlLaw:
+        """The law applied from time t, given the measured state x (n,)."""
+        ...
+
+
+def sampling_instants(sample_time: SampleTime, t_final: float) -> FloatArray:
+    """The sampling instants in [0, t_final) for a controller's ``sample_time``.
+
+    Returns
+    -------
+    ndarray, shape (k,)
+        Starts with 0. For ``None`` it is ``[0.0]`` (continuous controller).
+
+    Raises
+    ------
+    ValueError
+        If a period is ≤ 0, or a sequence is not increasing from 0.
+    """
+    if sample_time is None:
+        return np.zeros(1)
+    if np.isscalar(sample_time):
+        T = positive_scalar("sample_time", sample_time)
+        k = int(np.ceil(t_final / T - 1e-12))
+        return np.arange(max(k, 1)) * T
+    inst = as_float_array("sample_time", sample_time).reshape(-1)
+    if inst.size == 0 or inst[0] != 0.0 or np.any(np.diff(inst) <= 0.0):
+        raise ValueError("sample_time as a sequence must be increasing and start at 0.0")
+    return inst[inst < t_final]
+
+
+def as_state(name: str, x: ArrayLike, n: int) -> FloatArray:
+    """A state vector of length n (internal helper for controllers)."""
+    x_ = as_float_array(name, x).reshape(-1)
+    if x_.shape != (n,):
+        raise DimensionError(f"{name} must have shape ({n},), got {np.shape(x)}")
+    return x_

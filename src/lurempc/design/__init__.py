@@ -1,0 +1,7 @@
+"""Verified LMI designs: Theorem 1, Theorem 2 (and Algorithm 1)."""
+
+from .linear import design_linear_feedback
+from .result import FeedbackDesign
+from .terminal import design_terminal_region
+
+__all__ = ["FeedbackDesign", "design_linear_feedback", "design_terminal_region"]

@@ -1,0 +1,98 @@
+"""Theorem 2: terminal region and penalty for quasi-infinite-horizon NMPC."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from .. import lmi
+from .._validation import as_symmetric, positive_scalar
+from ..constraints import Constraints
+from ..system import LureSystem
+from .ellipsoid_design import DEFAULT_TAU_BRACKET, max_volume_design, search_tau
+from .result import FeedbackDesign
+
+__all__ = ["design_terminal_region"]
+
+
+def design_terminal_region(
+    system: LureSystem,
+    constraints: Constraints,
+    Q: ArrayLike,
+    R: ArrayLike,
+    *,
+    tau: float | None = None,
+    alpha_max: float | None = None,
+    tau_bracket: tuple[float, float] = DEFAULT_TAU_BRACKET,
+    solver_options: dict[str, Any] | None = None,
+) -> FeedbackDesign:
+    r"""Terminal region E = {xᵀPx ≤ α} and penalty xᵀPx for QIH-NMPC (Theorem 2).
+
+    Solves problem (31): maximise log det X subject to (26), (27) for every row, and
+    α ≤ α_max if given (Remark 3); verifies the solution independently. On E the local
+    law u = Kx keeps the constraints and V̇ + xᵀQx + uᵀRu < 0 for every γ in the
+    sector, so xᵀPx bounds the infinite-horizon cost from E (Lemma 2 (iii)).
+
+    Parameters
+    ----------
+    system : LureSystem
+    constraints : Constraints
+    Q : array_like, shape (n, n)
+        Stage-cost weight, symmetric ⪰ 0.
+    R : array_like, shape (m, m)
+        Stage-cost weight, symmetric ≻ 0.
+    tau : float, optional
+        S-procedure multiplier. ``None`` searches τ (Remark 1): a 9-point log grid
+        over ``tau_bracket`` refined by a bounded Brent search on log10 τ; the
+        evaluated pairs are in ``result.tau_search``.
+    alpha_max : float, optional
+        Upper bound on α (Remark 3). Required when ``tau`` is None: without it the
+        optimal log det X is nondecreasing in τ ((X, Y, cα, cτ) stays feasible for
+        c ≥ 1) and the search would run to the bracket edge.
+    tau_bracket : (float, float)
+        Search bracket for τ, default (1e-2, 1e2).
+    solver_options : dict, optional
+        Passed to Clarabel.
+
+    Returns
+    -------
+    FeedbackDesign
+
+    Raises
+    ------
+    InfeasibleError
+        If (26)–(27) have no solution (for every τ of the bracket, when searching).
+    VerificationError
+        If the solver's answer fails the independent check.
+    ValueError
+        If Q is not symmetric PSD, R not symmetric PD, or tau=None without alpha_max.
+
+    Examples
+    --------
+    >>> import lurempc as lm
+    >>> arm = lm.examples.flexible_link_arm()
+    >>> t = lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R,
+    ...                               tau=2.68, alpha_max=5.0)
+    >>> round(t.alpha, 3)
+    5.0
+    """
+    constraints.check_dimensions(system.n, system.m)
+    Q_ = as_symmetric("Q", Q, system.n, definite="psd")
+    R_ = as_symmetric("R", R, system.m, definite="pd")
+    amax = None if alpha_max is None else positive_scalar("alpha_max", alpha_max)
+    Qh, Rh = lmi.symmetric_sqrt(Q_), lmi.symmetric_sqrt(R_)
+
+    def design_at(t: float) -> FeedbackDesign:
+        return max_volume_design(system, constraints, tau=t, theorem="Theorem 2",
+                                 Q_half=Qh, R_half=Rh, alpha_max=amax,
+                                 solver_options=solver_options)
+
+    if tau is not None:
+        return design_at(positive_scalar("tau", tau))
+    if amax is None:
+        raise ValueError(
+            "design_terminal_region: tau=None needs alpha_max (without a bound on alpha "
+            "the volume grows with tau towards Theorem 1's); pass alpha_max=... or tau=..."
+        )
+    return search_tau(design_at, bracket=tau_bracket, what="Theorem 2 tau search")

@@ -1,0 +1,85 @@
+"""Typed exceptions of lurempc.
+
+Every error the library raises on purpose derives from :class:`LurempcError` and
+from the builtin exception a caller would naturally catch, so ``except ValueError``
+keeps working for bad input and ``except RuntimeError`` for numerical failures.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "LurempcError",
+    "DimensionError",
+    "SectorError",
+    "InfeasibleError",
+    "SolverError",
+    "VerificationError",
+    "OutsideRegionError",
+    "SimulationError",
+    "TableFormatError",
+    "MissingDependencyError",
+]
+
+
+class LurempcError(Exception):
+    """Base class of every error raised by lurempc."""
+
+
+class DimensionError(LurempcError, ValueError):
+    """An array argument has the wrong shape; the message names it and the shape expected."""
+
+
+class SectorError(LurempcError, ValueError):
+    """A nonlinearity or a sector bound is not valid (e.g. β ≤ 0, or γ leaves its sector)."""
+
+
+class InfeasibleError(LurempcError, RuntimeError):
+    """The LMIs of a design problem have no solution.
+
+    Attributes
+    ----------
+    status : str
+        The solver's status string (e.g. ``"infeasible"``).
+    """
+
+    def __init__(self, message: str, *, status: str = "infeasible") -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class SolverError(LurempcError, RuntimeError):
+    """The solver failed for a reason other than proven infeasibility."""
+
+    def __init__(self, message: str, *, status: str = "unknown") -> None:
+        super().__init__(message)
+        self.status = status
+
+
+class VerificationError(LurempcError, RuntimeError):
+    """A numerical solution failed the solver-independent check of its certificate.
+
+    Attributes
+    ----------
+    margins : dict
+        The margins that were computed; the negative ones caused the failure.
+    """
+
+    def __init__(self, message: str, *, margins: dict[str, float] | None = None) -> None:
+        super().__init__(message)
+        self.margins = dict(margins or {})
+
+
+class OutsideRegionError(LurempcError, ValueError):
+    """A state lies outside the region where a controller is certified."""
+
+
+class SimulationError(LurempcError, RuntimeError):
+    """The closed-loop integration failed (non-finite state, bad controller output)."""
+
+
+class TableFormatError(LurempcError, ValueError):
+    """A saved look-up table is malformed, of an unknown version, or fails re-verification."""
+
+
+class MissingDependencyError(LurempcError, ImportError):
+    """An optional dependency is missing; the message names the extra to install."""

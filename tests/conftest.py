@@ -1,0 +1,35 @@
+"""Shared fixtures: the paper's robot arm and its designs, built once per session."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import lurempc as lm  # noqa: E402
+
+SOLVER_RTOL = 1e-6
+"""Relative accuracy expected of an SDP optimum (Clarabel's default gaps are ~1e-8)."""
+
+
+@pytest.fixture(scope="session")
+def arm() -> lm.examples.FlexibleLinkArm:
+    return lm.examples.flexible_link_arm()
+
+
+@pytest.fixture(scope="session")
+def arm_terminal(arm):
+    return lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, alpha_max=arm.alpha_max)
+
+
+@pytest.fixture(scope="session")
+def arm_linear(arm):
+    return lm.design_linear_feedback(arm.system, arm.constraints, tau=arm.tau)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261214)

@@ -1,0 +1,75 @@
+import numpy as np
+import pytest
+
+from lurempc import DimensionError, LureSystem, SectorError
+
+A = [[0.0, 1.0], [-2.0, -0.5]]
+B = [[0.0], [1.0]]
+G = [[0.0], [1.0]]
+H = [[1.0, 0.0]]
+
+
+def test_dimensions_and_scalar_beta():
+    s = LureSystem(A, B, G, H, beta=2.0)
+    assert (s.n, s.m, s.p) == (2, 1, 1)
+    np.testing.assert_array_equal(s.beta, [2.0])
+
+
+def test_vector_beta_general_dimensions():
+    s = LureSystem(np.eye(3), np.ones((3, 2)), np.ones((3, 2)), np.ones((2, 3)), beta=[1.0, 3.0])
+    assert (s.n, s.m, s.p) == (3, 2, 2)
+    np.testing.assert_array_equal(s.beta, [1.0, 3.0])
+
+
+def test_arrays_are_read_only():
+    s = LureSystem(A, B, G, H, beta=2.0)
+    with pytest.raises(ValueError):
+        s.A[0, 0] = 5.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"A": [[1.0, 2.0]]}, "A"),
+        ({"B": [[1.0], [1.0], [1.0]]}, "B"),
+        ({"G": [[1.0]]}, "G"),
+        ({"H": [[1.0, 0.0, 0.0]]}, "H"),
+        ({"beta": [1.0, 2.0]}, "beta"),
+    ],
+)
+def test_shape_errors_name_the_argument(kwargs, name):
+    args = {"A": A, "B": B, "G": G, "H": H, "beta": 2.0} | kwargs
+    with pytest.raises(DimensionError, match=rf"\b{name}\b"):
+        LureSystem(**args)
+
+
+def test_dimension_error_is_a_value_error():
+    assert issubclass(DimensionError, ValueError)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0])
+def test_beta_must_be_positive(bad):
+    with pytest.raises(SectorError, match="beta"):
+        LureSystem(A, B, G, H, beta=bad)
+
+
+def test_non_finite_entries_rejected():
+    with pytest.raises(ValueError, match="A must have finite entries"):
+        LureSystem([[np.nan, 1.0], [0.0, 1.0]], B, G, H, beta=1.0)
+
+
+def test_loop_transformation_general_sector():
+    s = LureSystem.from_sector(A, B, G, H, beta_lo=0.5, beta_hi=2.5)
+    np.testing.assert_allclose(s.A, np.array(A) + 0.5 * np.array(G) @ np.array(H))
+    np.testing.assert_array_equal(s.beta, [2.0])
+    # the transformed vector field equals the original one for gamma(z) = 1.2 z
+    x, u = np.array([0.3, -0.7]), np.array([0.2])
+    gamma = lambda z: 1.2 * z  # noqa: E731
+    orig = np.array(A) @ x + np.array(G) @ gamma(np.array(H) @ x) + np.array(B) @ u
+    trans = s.vector_field(x, u, gamma(s.H @ x) - 0.5 * (s.H @ x))
+    np.testing.assert_allclose(trans, orig, rtol=1e-14)
+
+
+def test_loop_transformation_rejects_empty_sector():
+    with pytest.raises(SectorError):
+        LureSystem.from_sector(A, B, G, H, beta_lo=2.0, beta_hi=1.0)
