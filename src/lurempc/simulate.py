@@ -1,0 +1,273 @@
+r"""Continuous-time closed-loop simulation of sampled-data controllers (SPEC §1).
+
+The plant x' = A x + G γ(t, x, Hx) + B u is integrated with SciPy's ``solve_ivp``,
+augmented with the running cost J' = xᵀQx + uᵀRu (eq. 51) as an extra state, so J(t)
+has the integrator's accuracy. Integration restarts at every sampling instant, which
+makes the zero-order hold exact; a law's ``switch`` function becomes a terminal state
+event, located to the integrator's tolerance, after which the controller is asked again.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.integrate import solve_ivp
+
+from ._validation import FloatArray, as_float_array, as_symmetric, frozen, positive_scalar
+from .constraints import Constraints
+from .control.base import ControlLaw, Controller, sampling_instants
+from .errors import DimensionError, SimulationError
+from .system import LureSystem
+
+__all__ = ["Trajectory", "simulate"]
+
+MAX_EVENTS_PER_SEGMENT = 1000
+"""Guard against a controller that keeps switching at the same instant."""
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A closed-loop run. Time is along axis 0: ``x[k]`` is the state at ``t[k]``.
+
+    At a sampling instant or a switching event the time appears twice: once with the
+    input of the old law, once with the new one, so that plots show the steps of u.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+    x : ndarray, shape (T, n)
+    u : ndarray, shape (T, m)
+    cost : ndarray, shape (T,)
+        Running cost J(t) = ∫_0^t xᵀQx + uᵀRu ds (eq. 51); zero if Q and R were None.
+    sample_times : ndarray, shape (k,)
+        The sampling instants at which the controller was asked.
+    event_times : ndarray, shape (e,)
+        The switching events (state events) at which it was asked again.
+    law_times : ndarray, shape (k + e,)
+        Every instant the controller was asked, in order.
+    compute_times : ndarray, shape (k + e,)
+        Wall time of each ``controller.law`` call, seconds.
+    step_info : tuple of mapping
+        The ``info`` of each returned law (solver statistics, index, fallback...).
+    max_constraint : float or None
+        max over the run and over the rows of c_iᵀx + d_iᵀu (≤ 1 means feasible).
+    """
+
+    t: FloatArray
+    x: FloatArray
+    u: FloatArray
+    cost: FloatArray
+    sample_times: FloatArray
+    event_times: FloatArray
+    law_times: FloatArray
+    compute_times: FloatArray
+    step_info: tuple[Mapping[str, Any], ...]
+    max_constraint: float | None
+
+    @property
+    def fallbacks(self) -> int:
+        """How many laws were a fallback to a previous solution (``info['fallback']``)."""
+        return sum(bool(i.get("fallback", False)) for i in self.step_info)
+
+    @property
+    def final_state(self) -> FloatArray:
+        return self.x[-1]
+
+    @property
+    def final_cost(self) -> float:
+        return float(self.cost[-1])
+
+    def settling_time(self, threshold: float = 0.02) -> float | None:
+        """First time after which ‖x(t)‖∞ ≤ threshold · ‖x(0)‖∞ for the rest of the run.
+
+        Returns None if the state is still above the threshold at the end.
+        """
+        scale = float(np.abs(self.x[0]).max()) or 1.0
+        above = np.flatnonzero(np.abs(self.x).max(axis=1) > threshold * scale)
+        if above.size == 0:
+            return float(self.t[0])
+        if above[-1] == len(self.t) - 1:
+            return None
+        return float(self.t[above[-1] + 1])
+
+    def sample(self, t: ArrayLike) -> FloatArray:
+        """States interpolated linearly at times t (for comparisons on a common grid)."""
+        tq = np.asarray(t, dtype=float)
+        return np.stack([np.interp(tq, self.t, self.x[:, i]) for i in range(self.x.shape[1])], axis=-1)
+
+
+def _nonlinearity_evaluator(nonlinearity: Any, p: int) -> Callable[[float, FloatArray, FloatArray], FloatArray]:
+    if not callable(nonlinearity) and not hasattr(nonlinearity, "evaluate"):
+        raise TypeError("nonlinearity must be callable gamma(z) or have evaluate(t, x, z)")
+    evaluate = getattr(nonlinearity, "evaluate", None)
+    if evaluate is not None:
+        return evaluate  # type: ignore[no-any-return]
+    return lambda t, x, z: nonlinearity(z)
+
+
+def _check_law(law: object, n: int, m: int, t: float) -> ControlLaw:
+    if not isinstance(law, ControlLaw):
+        raise SimulationError(f"controller.law returned {type(law).__name__} at t={t:.6g}; expected a ControlLaw")
+    if law.gain is not None and law.gain.shape != (m, n):
+        raise SimulationError(
+            f"controller returned a gain of shape {law.gain.shape} at t={t:.6g}; the system needs ({m}, {n})"
+        )
+    if law.input is not None and law.input.shape != (m,):
+        raise SimulationError(
+            f"controller returned an input of shape {law.input.shape} at t={t:.6g}; the system needs ({m},)"
+        )
+    return law
+
+
+def simulate(
+    system: LureSystem,
+    controller: Controller,
+    x0: ArrayLike,
+    t_final: float,
+    *,
+    nonlinearity: Any,
+    Q: ArrayLike | None = None,
+    R: ArrayLike | None = None,
+    constraints: Constraints | None = None,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    max_step: float = np.inf,
+    method: str = "RK45",
+) -> Trajectory:
+    r"""Simulate the continuous-time closed loop of a plant and a controller.
+
+    Parameters
+    ----------
+    system : LureSystem
+        The plant's linear part and its sector.
+    controller : Controller
+        Asked at each sampling instant of ``controller.sample_time`` (and at switching
+        events); it is ``reset()`` first.
+    x0 : array_like, shape (n,)
+        Initial state.
+    t_final : float
+        Final time > 0, seconds.
+    nonlinearity : callable
+        The plant's true γ: ``gamma(z)`` with z = H x of shape (p,), or an object with
+        ``evaluate(t, x, z)`` (time-varying and state-dependent members, e.g.
+        :class:`~lurempc.nonlinearities.WorstCase`). It need not be the controller's model.
+    Q, R : array_like, optional
+        Weights of the running cost (eq. 51); default zero.
+    constraints : Constraints, optional
+        If given, ``max_constraint`` reports the worst row value over the run.
+    rtol, atol, max_step, method :
+        Passed to :func:`scipy.integrate.solve_ivp` on each segment.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    DimensionError
+        If x0, Q, R or the constraints do not match the system, or γ returns the wrong shape.
+    ValueError
+        If t_final ≤ 0 or x0 is not finite.
+    SimulationError
+        If the state becomes non-finite (the time is reported), the integrator fails,
+        or the controller returns a law of the wrong shape.
+    """
+    n, m, p = system.n, system.m, system.p
+    x_init = as_float_array("x0", x0).reshape(-1) if np.ndim(x0) <= 1 else None
+    if x_init is None or x_init.shape != (n,):
+        raise DimensionError(f"x0 must have shape ({n},), got {np.shape(x0)}")
+    T = positive_scalar("t_final", t_final)
+    Qm = np.zeros((n, n)) if Q is None else as_symmetric("Q", Q, n, definite="psd")
+    Rm = np.zeros((m, m)) if R is None else as_symmetric("R", R, m, definite="psd")
+    if constraints is not None:
+        constraints.check_dimensions(n, m)
+    gamma = _nonlinearity_evaluator(nonlinearity, p)
+    g0 = np.asarray(gamma(0.0, x_init, system.H @ x_init), dtype=float)
+    if g0.shape != (p,):
+        raise DimensionError(f"nonlinearity returned shape {g0.shape} for z of shape ({p},); expected ({p},)")
+    A, B, G, H = system.A, system.B, system.G, system.H
+
+    def rhs(law: ControlLaw) -> Callable[[float, FloatArray], FloatArray]:
+        K, u_const = law.gain, law.input
+
+        def f(t: float, y: FloatArray) -> FloatArray:
+            x = y[:n]
+            u = K @ x if K is not None else u_const
+            dx = A @ x + G @ gamma(t, x, H @ x) + B @ u
+            return np.concatenate([dx, [x @ Qm @ x + u @ Rm @ u]])
+
+        return f
+
+    controller.reset()
+    instants = sampling_instants(controller.sample_time, T)
+    bounds = np.append(instants, T)
+    ts: list[FloatArray] = []
+    ys: list[FloatArray] = []
+    us: list[FloatArray] = []
+    law_times: list[float] = []
+    compute: list[float] = []
+    infos: list[Mapping[str, Any]] = []
+    events: list[float] = []
+    y = np.append(x_init, 0.0)
+
+    def ask(t: float, x: FloatArray) -> ControlLaw:
+        t0 = time.perf_counter()
+        law = controller.law(t, x.copy())
+        compute.append(time.perf_counter() - t0)
+        law_times.append(t)
+        law = _check_law(law, n, m, t)
+        infos.append(law.info)
+        return law
+
+    for k in range(len(instants)):
+        t_start, t_end = float(bounds[k]), float(bounds[k + 1])
+        law = ask(t_start, y[:n])
+        for _ in range(MAX_EVENTS_PER_SEGMENT):
+            ev = None
+            if law.switch is not None:
+                sw = law.switch
+
+                def ev(t: float, yy: FloatArray, sw: Callable[[FloatArray], float] = sw) -> float:
+                    return float(sw(yy[:n]))
+
+                ev.terminal = True  # type: ignore[attr-defined]
+                ev.direction = -1.0  # type: ignore[attr-defined]
+            sol = solve_ivp(rhs(law), (t_start, t_end), y, method=method, rtol=rtol, atol=atol,
+                            max_step=max_step, events=ev)
+            if not np.all(np.isfinite(sol.y)) or sol.status == -1:
+                bad = sol.t[-1] if sol.t.size else t_start
+                raise SimulationError(
+                    f"integration failed near t={bad:.6g} s ({sol.message}); the state may have diverged"
+                )
+            seg_x = sol.y[:n].T
+            ts.append(sol.t)
+            ys.append(sol.y.T)
+            us.append(law.input_at(seg_x))
+            y = sol.y[:, -1].copy()
+            if sol.status == 1 and sol.t_events[0].size and sol.t[-1] < t_end:
+                t_start = float(sol.t[-1])
+                events.append(t_start)
+                law = ask(t_start, y[:n])
+                continue
+            break
+        else:
+            raise SimulationError(
+                f"more than {MAX_EVENTS_PER_SEGMENT} switching events in [{bounds[k]:.6g}, {t_end:.6g}] s: "
+                "the controller keeps switching (check its switch functions)"
+            )
+
+    t_all = np.concatenate(ts)
+    y_all = np.vstack(ys)
+    x_all, u_all = y_all[:, :n], np.vstack(us)
+    max_c = None if constraints is None else constraints.max_value(x_all, u_all)
+    return Trajectory(
+        t=frozen(t_all), x=frozen(x_all), u=frozen(u_all), cost=frozen(y_all[:, n].copy()),
+        sample_times=frozen(instants.copy()), event_times=frozen(np.array(events)),
+        law_times=frozen(np.array(law_times)), compute_times=frozen(np.array(compute)),
+        step_info=tuple(infos), max_constraint=max_c,
+    )
