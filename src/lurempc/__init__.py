@@ -25,7 +25,40 @@ from .errors import (
     TableFormatError,
     VerificationError,
 )
+from .nonlinearities import (
+    DeadZone,
+    LowerEdge,
+    RandomSmooth,
+    Saturation,
+    SectorNonlinearity,
+    SinPlusIdentity,
+    Switching,
+    UpperEdge,
+    WorstCase,
+)
+from .sector_check import SectorCheck, check_sector
+from .simulate import Trajectory, simulate
 from .system import LureSystem
+
+_PLOTTING = (
+    "plot_constraint_values",
+    "plot_cost",
+    "plot_ellipsoids",
+    "plot_robustness",
+    "plot_state_and_input",
+    "save_figure",
+)
+
+
+def __getattr__(name: str) -> object:
+    """Import the plotting functions (and matplotlib) only when first used."""
+    if name in _PLOTTING or name == "plotting":
+        import importlib
+
+        plotting = importlib.import_module(".plotting", __name__)
+        return plotting if name == "plotting" else getattr(plotting, name)
+    raise AttributeError(f"module 'lurempc' has no attribute {name!r}")
+
 
 try:
     __version__ = version("lurempc")
@@ -34,6 +67,19 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "Certificate",
+    "DeadZone",
+    "LowerEdge",
+    "RandomSmooth",
+    "Saturation",
+    "SectorCheck",
+    "SectorNonlinearity",
+    "SinPlusIdentity",
+    "Switching",
+    "Trajectory",
+    "UpperEdge",
+    "WorstCase",
+    "check_sector",
+    "simulate",
     "ControlLaw",
     "Controller",
     "Constraints",
@@ -56,4 +102,5 @@ __all__ = [
     "examples",
     "nonlinearities",
     "__version__",
+    *_PLOTTING,
 ]
