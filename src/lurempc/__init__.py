@@ -10,8 +10,14 @@ from importlib.metadata import PackageNotFoundError, version
 from . import examples, nonlinearities
 from .certify import Certificate
 from .constraints import Constraints
-from .control import ControlLaw, Controller, LinearFeedback
-from .design import FeedbackDesign, design_linear_feedback, design_terminal_region
+from .control import ControlLaw, Controller, LinearFeedback, OfflineMPC
+from .design import (
+    FeedbackDesign,
+    LookupTable,
+    design_linear_feedback,
+    design_offline_table,
+    design_terminal_region,
+)
 from .ellipsoid import Ellipsoid
 from .errors import (
     DimensionError,
@@ -88,6 +94,9 @@ __all__ = [
     "FeedbackDesign",
     "InfeasibleError",
     "LinearFeedback",
+    "LookupTable",
+    "OfflineMPC",
+    "design_offline_table",
     "LureSystem",
     "LurempcError",
     "MissingDependencyError",

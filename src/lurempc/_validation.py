@@ -26,7 +26,7 @@ def as_float_array(name: str, value: ArrayLike) -> FloatArray:
 def as_matrix(name: str, value: ArrayLike, shape: tuple[int | None, int | None]) -> FloatArray:
     """A finite 2-D float array of the given shape (``None`` matches any size)."""
     arr = as_float_array(name, value)
-    if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+    if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape, strict=True)):
         want = "x".join("?" if s is None else str(s) for s in shape)
         raise DimensionError(f"{name} must have shape ({want}), got shape {arr.shape}")
     return arr

@@ -85,7 +85,7 @@ class Certificate:
     def as_dict(self) -> dict[str, float | None]:
         return asdict(self)
 
-    def require(self, what: str) -> "Certificate":
+    def require(self, what: str) -> Certificate:
         """Return self, or raise :class:`VerificationError` naming the failed margins."""
         bad = self.failures()
         if bad:

@@ -62,7 +62,7 @@ class Constraints:
         *,
         x_max: Sequence[Bound] | Bound | ArrayLike = None,
         u_max: Sequence[Bound] | Bound | ArrayLike = None,
-    ) -> "Constraints":
+    ) -> Constraints:
         """Symmetric box ``|x_j| ≤ x_max[j]``, ``|u_j| ≤ u_max[j]``.
 
         Parameters
@@ -100,7 +100,7 @@ class Constraints:
     @classmethod
     def from_polytope(
         cls, F: ArrayLike, E: ArrayLike, b: ArrayLike
-    ) -> "Constraints":
+    ) -> Constraints:
         """Constraints ``F x + E u ≤ b`` with b > 0, normalised to right-hand side 1.
 
         Raises
@@ -145,7 +145,7 @@ class Constraints:
         keep: list[int] = []
         W = np.hstack([self.C, self.D])
         for i, w in enumerate(W):
-            if not any(np.allclose(w, -W[j], rtol=1e-12, atol=1e-15) or np.allclose(w, W[j], rtol=1e-12, atol=1e-15) for j in keep):
+            if not any(_same_up_to_sign(w, W[j]) for j in keep):
                 keep.append(i)
         return self.C[keep], self.D[keep]
 
@@ -168,10 +168,17 @@ class Constraints:
         return f"Constraints(r={self.r}, n={self.n}, m={self.m})"
 
 
+def _same_up_to_sign(a: FloatArray, b: FloatArray) -> bool:
+    return bool(np.allclose(a, b, rtol=1e-12, atol=1e-15) or np.allclose(a, -b, rtol=1e-12, atol=1e-15))
+
+
 def _expand_bounds(name: str, bounds: object, size: int) -> list[float | None]:
     if bounds is None:
         return [None] * size
-    arr = np.array(bounds, dtype=object).reshape(-1) if not np.isscalar(bounds) else np.array([bounds] * size, dtype=object)
+    if np.isscalar(bounds):
+        arr = np.array([bounds] * size, dtype=object)
+    else:
+        arr = np.array(bounds, dtype=object).reshape(-1)
     if arr.size != size:
         raise DimensionError(f"{name} must be a scalar or have {size} entries, got {arr.size}")
     out: list[float | None] = []

@@ -96,7 +96,7 @@ class LureSystem:
         *,
         beta_lo: ArrayLike,
         beta_hi: ArrayLike,
-    ) -> "LureSystem":
+    ) -> LureSystem:
         r"""A plant whose γ lies in a general sector [β_lo z, β_hi z] (library extension).
 
         The loop transformation γ̃(z) = γ(z) − β_lo z puts γ̃ in the sector

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
+from .._validation import positive_scalar
 from ..constraints import Constraints
 from ..system import LureSystem
-from .._validation import positive_scalar
 from .ellipsoid_design import max_volume_design
 from .result import FeedbackDesign
 

@@ -64,7 +64,7 @@ class FeedbackDesign:
         """The verification margins as a dict."""
         return self.certificate.as_dict()
 
-    def controller(self, *, sample_time: float | None = None) -> "LinearFeedback":
+    def controller(self, *, sample_time: float | None = None) -> LinearFeedback:
         """The law u = K x as a :class:`~lurempc.control.LinearFeedback` controller."""
         from ..control.linear import LinearFeedback
 

@@ -86,7 +86,7 @@ def build_problem(
         M = lmi.cost_decrease(system, Q_half, R_half, X, Y, alpha, tau)
     cons = [M >> eps * np.eye(M.shape[0]), alpha >= eps]
     C, D = constraints.lmi_rows()
-    for c, d in zip(C, D):
+    for c, d in zip(C, D, strict=True):
         cons.append(lmi.constraint_row(c, d, X, Y, rhs=1.0 - eps) >> 0)
     if alpha_max is not None:
         cons.append(alpha <= alpha_max)

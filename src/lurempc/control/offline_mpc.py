@@ -1,0 +1,157 @@
+r"""Algorithm 2: the online look-up of offline robust NMPC (Sec. 7, Remark 4).
+
+No optimisation online: find by bisection the innermost ellipsoid E_j of the table
+that contains x (eq. 43) and apply u = K_j x (44); in E_{N−1} keep K_{N−1} (45).
+"""
+
+from __future__ import annotations
+
+from types import MappingProxyType
+
+import numpy as np
+
+from .._validation import FloatArray
+from ..design.offline import LookupTable, bisect_index
+from ..errors import OutsideRegionError
+from .base import ControlLaw, SampleTime, as_state, sampling_instants
+
+__all__ = ["OfflineMPC"]
+
+
+class OfflineMPC:
+    r"""Offline robust NMPC (Algorithm 2) on a verified :class:`~lurempc.LookupTable`.
+
+    At each call, bisection over the table finds j with ``xᵀP_jx ≤ α_j`` and
+    ``xᵀP_{j+1}x > α_{j+1}`` (43) and the law is u(t) = K_j x(t) (44).
+
+    * ``sample_time=None`` (continuous, the paper's Algorithm 2): the law carries the
+      switch g(x) = xᵀP_{j+1}x − α_{j+1}; the simulator locates the instant x(t)
+      enters E_{j+1} as a state event and asks again, which gives K_{j+1}. In E_{N−1}
+      there is no switch: K_{N−1} is kept for ever (45).
+    * with a sample time: the bisection runs at each sampling instant (Remark 4) and
+      the gain found is applied continuously until the next instant.
+
+    Membership uses ``xᵀP_jx ≤ α_j (1 + BOUNDARY_RTOL)`` (1e-9), so that a state put
+    on ∂E_{j+1} by an event detector counts as inside.
+
+    The index never decreases during a run: the controller remembers the current j and,
+    while x stays in E_j (which invariance guarantees for every γ in the sector), the
+    bisection searches only j..N−1. With nested ellipsoids this is the same answer as a
+    full bisection; it also keeps a state on a boundary, within the tolerance, from
+    dropping back one index. Only if x has left E_j (a plant outside the sector, or
+    states from different runs without :meth:`reset`) does the search restart from
+    E_0, and then the index can decrease (``info['restarted']`` is True).
+
+    Parameters
+    ----------
+    table : LookupTable
+    sample_time : float or sequence, optional
+        None (default) for the event-based switching of Algorithm 2.
+
+    Notes
+    -----
+    ``law`` is the online step: everything is precomputed here (the P_j stacked
+    into one (N·n, n) array, the thresholds, one :class:`ControlLaw` per index), so a
+    call costs two small matrix products and a bisection over N floats (a few µs).
+
+    Raises
+    ------
+    OutsideRegionError
+        From :meth:`law`, if x is not in E_0.
+
+    Examples
+    --------
+    A controller for ``table = lm.design_offline_table(...)``::
+
+        ctrl = lm.OfflineMPC(table)
+        law = ctrl.law(0.0, x)      # law.gain is K_j, law.info["index"] is j
+    """
+
+    def __init__(self, table: LookupTable, *, sample_time: SampleTime = None) -> None:
+        if not isinstance(table, LookupTable):
+            raise TypeError(
+                f"table must be a LookupTable (from design_offline_table or LookupTable.load), "
+                f"got {type(table).__name__}"
+            )
+        if sample_time is not None:
+            sampling_instants(sample_time, 1.0)  # validates a period or a sequence
+        self.table = table
+        self._sample_time = sample_time
+        N, n = table.n_ellipsoids, table.system.n
+        self._n = n
+        self._N = N
+        self._P2 = np.ascontiguousarray(table.P.reshape(N * n, n))
+        self._levels: list[float] = table.levels.tolist()
+        self._laws = tuple(
+            tuple(self._make_law(j, restarted) for j in range(N)) for restarted in (False, True)
+        )
+        self._index = 0
+
+    def _make_law(self, j: int, restarted: bool) -> ControlLaw:
+        info = MappingProxyType({"index": j, "fallback": False, "restarted": restarted})
+        switch = None
+        if self._sample_time is None and j < self._N - 1:
+            P_next = np.array(self.table.P[j + 1])
+            a_next = float(self.table.alpha[j + 1])
+
+            def switch(x: FloatArray, P: FloatArray = P_next, a: float = a_next) -> float:
+                return float(x @ P @ x) - a
+
+        return ControlLaw(gain=self.table.K[j], switch=switch, info=info)
+
+    @property
+    def sample_time(self) -> SampleTime:
+        return self._sample_time
+
+    @property
+    def index(self) -> int:
+        """The index j of the law issued last (0 before the first call)."""
+        return self._index
+
+    def reset(self) -> None:
+        """Start a new run: the next call bisects over the whole table."""
+        self._index = 0
+
+    def law(self, t: float, x: FloatArray) -> ControlLaw:
+        """u = K_j x for the innermost E_j containing x (eq. 43–45).
+
+        Parameters
+        ----------
+        t : float
+            Time (unused: the law depends on x only).
+        x : ndarray, shape (n,)
+
+        Returns
+        -------
+        ControlLaw
+            ``gain`` K_j, ``switch`` (continuous mode, j < N−1), and
+            ``info = {'index': j, 'fallback': False, 'restarted': bool}``.
+
+        Raises
+        ------
+        OutsideRegionError
+            If x is not in E_0 (or not finite).
+        """
+        if type(x) is not np.ndarray or x.shape != (self._n,) or x.dtype != np.float64:
+            x = as_state("x", x, self._n)
+        values = ((self._P2 @ x).reshape(self._N, self._n) @ x).tolist()
+        levels = self._levels
+        if not values[0] <= levels[0]:
+            raise self._outside(t, x, values[0])
+        j = self._index
+        restarted = not values[j] <= levels[j]
+        j = bisect_index(values, levels, 0 if restarted else j)
+        self._index = j
+        return self._laws[restarted][j]
+
+    def _outside(self, t: float, x: FloatArray, value: float) -> OutsideRegionError:
+        if not np.all(np.isfinite(x)):
+            return OutsideRegionError(f"OfflineMPC at t={t}: the state {x.tolist()} is not finite")
+        return OutsideRegionError(
+            f"OfflineMPC at t={t}: the state {x.tolist()} lies outside the outer ellipsoid E_0 "
+            f"(xᵀP_0x = {value:.6g} > α_0 = {self._levels[0]:.6g}); the table certifies no "
+            "input there. Start inside E_0 or design the table for a larger region."
+        )
+
+    def __repr__(self) -> str:
+        return f"OfflineMPC(N={self._N}, sample_time={self._sample_time})"

@@ -1,0 +1,311 @@
+"""Algorithm 1 (the nested look-up table) and Algorithm 2 (OfflineMPC) on the robot arm."""
+
+import numpy as np
+import pytest
+
+import lurempc as lm
+from lurempc.certify import ROW_TOL, STRICT_TOL
+from lurempc.control.base import Controller
+from lurempc.control.offline_mpc import OfflineMPC
+from lurempc.design.offline import BOUNDARY_RTOL, FIRST_POINT_FRACTION, LookupTable, design_offline_table
+from lurempc.errors import DimensionError, InfeasibleError, OutsideRegionError
+from lurempc.nonlinearities import LowerEdge, Switching, UpperEdge, WorstCase
+from lurempc.simulate import simulate
+
+SOLVER_RTOL = 1e-6  # two solves of the same SDP agree to this
+SCHEDULE_RTOL = 1e-12  # the default points are an exact scaling of x_1
+RUN_ROW_TOL = 1e-6  # constraint rows along a closed loop (integrator rtol 1e-8)
+N_RANDOM_STATES = 400
+
+
+@pytest.fixture(scope="module")
+def table(arm) -> LookupTable:
+    return design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau,
+                                n_ellipsoids=arm.n_ellipsoids, alpha_max=arm.alpha_max)
+
+
+@pytest.fixture(scope="module")
+def nominal(arm, table):
+    return simulate(arm.system, OfflineMPC(table), arm.x0, arm.t_final, nonlinearity=arm.gamma,
+                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+
+
+@pytest.fixture(scope="module")
+def linear_run(arm, arm_linear):
+    return simulate(arm.system, arm_linear.controller(), arm.x0, arm.t_final, nonlinearity=arm.gamma,
+                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+
+
+def _states_in(e: lm.Ellipsoid, rng, k: int) -> np.ndarray:
+    """k states inside e, with radii spread uniformly in (0, 1) of the boundary (not by volume)."""
+    d = rng.normal(size=(k, e.n))
+    b = np.array([e.boundary_point(v) for v in d])
+    return rng.uniform(0.0, 1.0, size=(k, 1)) * b
+
+
+def _indices(traj) -> list[int]:
+    return [info["index"] for info in traj.step_info]
+
+
+# -- Algorithm 1 ------------------------------------------------------------------------
+
+
+def test_arm_table_is_nested_and_verified(arm, table):
+    N = arm.n_ellipsoids
+    assert table.n_ellipsoids == N and table.P.shape == (N, 4, 4) and table.K.shape == (N, 1, 4)
+    assert table.points.shape == (N - 1, 4)
+    for j, cert in enumerate(table.certificates):
+        assert cert.ok, j
+        assert cert.decrease_margin >= STRICT_TOL
+        assert cert.row_margin >= 0.0
+        assert cert.shape_margin > 0.0
+        if j > 0:
+            assert cert.inclusion_margin >= 0.0 and cert.nesting_margin >= 0.0
+    # independent check of the nesting (42) and of E_j = {xᵀ X_j⁻¹ x ≤ 1}
+    for j in range(1, N):
+        gap = np.linalg.eigvalsh(table.X[j - 1] - table.X[j]).min()
+        assert gap >= -ROW_TOL * np.linalg.norm(table.X[j - 1], 2)
+        np.testing.assert_allclose(table.X[j] @ table.P[j], table.alpha[j] * np.eye(4), atol=1e-9)
+    assert np.all(np.diff(table.alpha) < 0.0)  # the levels shrink towards the origin
+
+
+def test_nested_boundaries_lie_in_the_outer_ellipsoid(table, rng):
+    for j in range(1, table.n_ellipsoids):
+        inner, outer = table.ellipsoid(j), table.ellipsoid(j - 1)
+        pts = np.array([inner.boundary_point(d) for d in rng.normal(size=(50, 4))])
+        assert np.all(outer.value(pts) <= outer.alpha * (1.0 + ROW_TOL))
+
+
+def test_outer_ellipsoid_is_problem_31(table, arm_terminal):
+    np.testing.assert_allclose(table.P[0], arm_terminal.P, rtol=SOLVER_RTOL, atol=SOLVER_RTOL)
+    assert table.alpha[0] == pytest.approx(arm_terminal.alpha, rel=SOLVER_RTOL)
+    assert table.alpha[0] <= 5.0 * (1.0 + SOLVER_RTOL)
+
+
+def test_default_points_follow_the_paper_schedule(table):
+    N, x1 = table.n_ellipsoids, table.points[0]
+    for j in range(1, N):
+        np.testing.assert_allclose(table.points[j - 1], (N - j + 1) / N * x1, rtol=SCHEDULE_RTOL)
+    E0 = table.ellipsoid(0)
+    assert E0.value(x1) == pytest.approx(FIRST_POINT_FRACTION**2 * E0.alpha, rel=SCHEDULE_RTOL)
+    major = np.linalg.eigh(table.X[0])[1][:, -1]
+    assert abs(major @ x1) == pytest.approx(np.linalg.norm(x1), rel=SCHEDULE_RTOL)
+    for j in range(1, N):
+        assert table.ellipsoid(j).contains(table.points[j - 1], rtol=ROW_TOL)
+
+
+def test_gains_grow_as_the_ellipsoids_shrink(table):
+    """Closer to the origin the input constraint allows a more aggressive gain (Sec. 7)."""
+    assert np.linalg.norm(table.K[-1]) > 2.0 * np.linalg.norm(table.K[0])
+
+
+def test_direction_and_points_are_honoured(arm):
+    d = np.array([1.0, 0.0, 0.0, 0.0])
+    t = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
+                             direction=d, alpha_max=arm.alpha_max)
+    assert np.all(t.points[:, 1:] == 0.0) and t.points[0, 0] > 0.0
+    pts = 0.5 * t.points
+    u = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
+                             points=pts, alpha_max=arm.alpha_max)
+    np.testing.assert_array_equal(u.points, pts)
+    assert u.alpha[1] < t.alpha[1]  # a point closer to the origin needs a smaller α
+
+
+def test_single_ellipsoid_table(arm):
+    t = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=1)
+    assert t.n_ellipsoids == 1 and t.points.shape == (0, 4)
+    law = OfflineMPC(t).law(0.0, 0.1 * arm.x0)
+    assert law.switch is None and law.info["index"] == 0
+
+
+def test_a_point_outside_the_previous_ellipsoid_is_rejected_naming_j(arm):
+    t = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
+                             alpha_max=arm.alpha_max)
+    pts = np.array(t.points)
+    pts[1] = 10.0 * pts[0]
+    with pytest.raises(OutsideRegionError, match=r"j=2"):
+        design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
+                             points=pts, alpha_max=arm.alpha_max)
+
+
+@pytest.mark.filterwarnings("ignore:Solution may be inaccurate")
+def test_infeasible_step_raises_naming_j(arm, arm_terminal):
+    """A point on ∂E_0 leaves no room for the back-off of (33b) and (42)."""
+    x1 = (1.0 - 1e-12) * arm_terminal.ellipsoid.boundary_point(arm.x0)
+    with pytest.raises(InfeasibleError, match=r"j=1"):
+        design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=2,
+                             points=[x1], alpha_max=arm.alpha_max)
+
+
+def test_infeasible_outer_problem_names_j0():
+    s = lm.LureSystem([[1.0]], [[0.0]], [[1.0]], [[1.0]], beta=1.0)  # unstable, no actuation
+    with pytest.raises(InfeasibleError, match=r"j=0"):
+        design_offline_table(s, lm.Constraints.box(1, 1, x_max=1.0, u_max=1.0), [[1.0]], [[1.0]], tau=1.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, error",
+    [
+        ({"n_ellipsoids": 0}, ValueError),
+        ({"n_ellipsoids": 2.5}, ValueError),
+        ({"points": np.zeros((3, 4))}, DimensionError),  # N − 1 = 14 rows expected
+        ({"points": np.zeros((14, 3))}, DimensionError),
+        ({"points": np.zeros((14, 4)), "direction": [1.0, 0, 0, 0]}, ValueError),
+        ({"direction": [0.0, 0.0, 0.0, 0.0]}, ValueError),
+        ({"direction": [1.0, 0.0]}, DimensionError),
+        ({"tau": -1.0}, ValueError),
+    ],
+)
+def test_bad_arguments_raise_typed_errors(arm, kwargs, error):
+    kw = {"tau": arm.tau, "n_ellipsoids": 15} | kwargs
+    with pytest.raises(error):
+        design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, **kw)
+
+
+def test_constructor_rejects_an_unverified_table(table):
+    P = np.array(table.P)
+    P[3] *= 0.5  # E_3 twice as large: no longer inside E_2
+    with pytest.raises(lm.VerificationError, match=r"j=3"):
+        LookupTable(table.system, table.constraints, P=P, K=table.K, alpha=table.alpha,
+                    points=table.points, tau=table.tau, Q=table.Q, R=table.R)
+
+
+# -- the look-up (eq. 43) ------------------------------------------------------------------
+
+
+def test_bisection_finds_the_innermost_ellipsoid(table, rng):
+    N = table.n_ellipsoids
+    for x in _states_in(table.ellipsoid(0), rng, N_RANDOM_STATES):
+        inside = np.array([table.ellipsoid(i).value(x) <= table.levels[i] for i in range(N)])
+        j = table.index(x)
+        assert inside[: j + 1].all() and not inside[j + 1 :].any()  # nested: a prefix, eq. (43)
+        np.testing.assert_allclose(table.input(x), table.K[j] @ x)
+
+
+def test_state_outside_the_outer_ellipsoid_raises(table):
+    x = 1.01 * table.ellipsoid(0).boundary_point([1.0, 0.0, 0.0, 0.0])
+    with pytest.raises(OutsideRegionError):
+        table.index(x)
+    with pytest.raises(OutsideRegionError, match="E_0"):
+        OfflineMPC(table).law(0.0, x)
+    with pytest.raises(OutsideRegionError):
+        OfflineMPC(table).law(0.0, np.array([np.nan, 0.0, 0.0, 0.0]))
+
+
+def test_boundary_tolerance(table):
+    """A state within BOUNDARY_RTOL of ∂E_j counts as inside (an event lands on the boundary)."""
+    x = table.ellipsoid(5).boundary_point([0.3, -1.0, 0.2, 0.5])
+    assert table.index(x * (1.0 + 0.1 * BOUNDARY_RTOL)) == 5
+    assert table.index(x * (1.0 + 10.0 * BOUNDARY_RTOL)) == 4
+
+
+# -- Algorithm 2 as a controller --------------------------------------------------------------
+
+
+def test_offline_mpc_laws(table, arm):
+    ctrl = OfflineMPC(table)
+    assert isinstance(ctrl, Controller) and ctrl.sample_time is None
+    x = 0.3 * table.points[0]
+    law = ctrl.law(0.0, x)
+    j = law.info["index"]
+    assert j == table.index(x) == ctrl.index and law.info["fallback"] is False
+    np.testing.assert_array_equal(law.gain, table.K[j])
+    y = np.array([0.01, -0.2, 0.03, 0.1])
+    assert law.switch(y) == pytest.approx(y @ table.P[j + 1] @ y - table.alpha[j + 1], rel=1e-12)
+    assert ctrl.law(0.0, x) is law  # the laws are precomputed
+    assert ctrl.law(0.0, np.zeros(4)).switch is None  # E_{N−1}: keep K_{N−1}
+    sampled = OfflineMPC(table, sample_time=0.125)
+    assert sampled.law(0.0, x).switch is None and sampled.sample_time == 0.125
+    with pytest.raises(ValueError):
+        OfflineMPC(table, sample_time=-1.0)
+    with pytest.raises(DimensionError):
+        ctrl.law(0.0, [1.0, 0.0])
+    with pytest.raises(TypeError, match="LookupTable"):
+        OfflineMPC(arm)
+    assert ctrl.law(0.0, list(x)).info["index"] == j  # lists are accepted off the hot path
+
+
+def test_index_does_not_drop_back_unless_the_state_left(table):
+    ctrl = OfflineMPC(table)
+    inner = 0.05 * table.points[0]
+    j = ctrl.law(0.0, inner).info["index"]
+    outer = 0.99 * table.ellipsoid(0).boundary_point(table.points[0])
+    law = ctrl.law(0.1, outer)  # not in E_j: a full bisection, reported as a restart
+    assert law.info["index"] < j and law.info["restarted"] is True
+    ctrl.reset()
+    assert ctrl.index == 0 and ctrl.law(0.0, inner).info["restarted"] is False
+
+
+# -- closed loop (Sec. 8, Fig. 4–5) -----------------------------------------------------------
+
+
+def test_closed_loop_keeps_constraints_and_switches_inwards(nominal, table):
+    assert nominal.max_constraint <= 1.0 + RUN_ROW_TOL
+    idx = _indices(nominal)
+    assert idx[0] == table.index(nominal.x[0])
+    assert np.all(np.diff(idx) == 1)  # one event per ellipsoid entered
+    assert len(nominal.event_times) == len(idx) - 1 and idx[-1] == table.n_ellipsoids - 1
+    assert all(info["fallback"] is False for info in nominal.step_info)
+
+
+def test_offline_beats_the_linear_law(nominal, linear_run):
+    """Fig. 4–5: lower cost, faster convergence, more aggressive input than Theorem 1's law."""
+    assert nominal.final_cost < 0.75 * linear_run.final_cost
+    late = nominal.t >= 1.5
+    late_lin = linear_run.t >= 1.5
+    assert np.abs(nominal.x[late, 0]).max() < 0.5 * np.abs(linear_run.x[late_lin, 0]).max()
+    assert np.linalg.norm(nominal.x[-1]) < 0.1 * np.linalg.norm(linear_run.x[-1])
+    assert np.abs(nominal.u).max() > np.abs(linear_run.u).max()
+
+
+def test_sampled_offline_mpc_keeps_constraints(arm, table):
+    tr = simulate(arm.system, OfflineMPC(table, sample_time=arm.robust_sample_time), arm.x0, arm.t_final,
+                  nonlinearity=arm.gamma, Q=arm.Q, R=arm.R, constraints=arm.constraints)
+    assert tr.max_constraint <= 1.0 + RUN_ROW_TOL
+    idx = _indices(tr)
+    assert idx == sorted(idx) and idx[-1] == table.n_ellipsoids - 1
+    assert len(tr.event_times) == 0
+
+
+class _IndexWorstCase:
+    """The adversary of the active certificate: maximises d/dt xᵀP_jx for the current j."""
+
+    static = False
+
+    def __init__(self, table):
+        self.table = table
+        self.cases = [WorstCase(table.system, P) for P in table.P]
+
+    def evaluate(self, t, x, z):
+        return self.cases[self.table.index(x)].evaluate(t, x, z)
+
+
+def _adversaries(arm, table):
+    beta = arm.system.beta
+    return {
+        "worst-case P_0": WorstCase(arm.system, table.P[0]),
+        "worst-case P_j": _IndexWorstCase(table),
+        "switching": Switching(beta, period=0.1),
+        "lower edge": LowerEdge(beta),
+        "upper edge": UpperEdge(beta),
+    }
+
+
+ADVERSARIES = ["worst-case P_0", "worst-case P_j", "switching", "lower edge", "upper edge"]
+
+
+@pytest.mark.parametrize("adversary", ADVERSARIES)
+@pytest.mark.parametrize("sample_time", [None, 0.125])
+def test_robust_under_sector_members(arm, table, adversary, sample_time, rng):
+    """Theorem 4: for every γ in the sector the constraints hold and no ellipsoid entered is left."""
+    gamma = _adversaries(arm, table)[adversary]
+    E0 = table.ellipsoid(0)
+    starts = [arm.x0] + [FIRST_POINT_FRACTION * E0.boundary_point(d) for d in rng.normal(size=(3, 4))]
+    for x0 in starts:
+        tr = simulate(arm.system, OfflineMPC(table, sample_time=sample_time), x0, arm.t_final,
+                      nonlinearity=gamma, Q=arm.Q, R=arm.R, constraints=arm.constraints)
+        assert tr.max_constraint <= 1.0 + RUN_ROW_TOL
+        idx = _indices(tr)
+        assert idx == sorted(idx) and not any(i["restarted"] for i in tr.step_info)
+        reached = [table.index(x) for x in tr.x]
+        assert reached == sorted(reached)  # invariance of every E_j
