@@ -10,7 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 from . import examples, nonlinearities
 from .certify import Certificate
 from .constraints import Constraints
-from .control import ControlLaw, Controller, LinearFeedback, OfflineMPC
+from .control import ControlLaw, Controller, LinearFeedback, OfflineMPC, RobustMPC
 from .design import (
     FeedbackDesign,
     LookupTable,
@@ -96,6 +96,7 @@ __all__ = [
     "LinearFeedback",
     "LookupTable",
     "OfflineMPC",
+    "RobustMPC",
     "design_offline_table",
     "LureSystem",
     "LurempcError",

@@ -1,0 +1,316 @@
+"""Theorem 3: the online robust NMPC (control/robust_mpc.py) and its conic data (_conic.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lurempc as lm
+from lurempc import lmi
+from lurempc.control import _conic, robust_mpc
+from lurempc.control._conic import ConicSolution, Problem33, congruence_matrix, smat, svec
+from lurempc.control.base import Controller
+from lurempc.control.robust_mpc import RobustMPC
+from lurempc.design import sdp
+from lurempc.errors import DimensionError, OutsideRegionError, SolverError
+from lurempc.nonlinearities import Switching, WorstCase
+from lurempc.simulate import simulate
+
+DATA_TOL = 1e-12  # the conic data reproduce the LMI functions to rounding
+ALPHA_RTOL = 1e-5  # α, Clarabel direct (gaps 1e-7) vs CVXPY (Clarabel's default 1e-8)
+X_RTOL = 1e-3  # ‖ΔX‖/‖X‖: X is less well determined than the optimal value
+K_RTOL = 5e-3  # ‖ΔK‖/‖K‖: min α is flat in some directions of Y (measured ≤ 1e-3)
+MONOTONE_RTOL = 1e-6  # α_{k+1} ≤ α_k (1 + tol): Theorem 3 (i), up to the solver's gaps
+COST_RTOL = 1e-6  # J(t_k) + α_k ≤ α_0 (1 + tol): the cost bound (38)–(39)
+ROW_TOL = 1e-6  # constraint rows along the run (integrator rtol 1e-8)
+JUMP_TOL = 1e-4  # late in a long run, |Δu| at a sampling instant ≤ JUMP_TOL · u_max
+SETTLE = 0.05  # ‖x(2.5)‖∞ ≤ SETTLE ‖x0‖∞
+
+
+def _mpc(arm, **kw):
+    return RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau,
+                     sample_time=kw.pop("sample_time", arm.robust_sample_time), **kw)
+
+
+def _run(arm, mpc, gamma=None, t_final=None, x0=None):
+    return simulate(arm.system, mpc, arm.x0 if x0 is None else x0, t_final or arm.t_final,
+                    nonlinearity=arm.gamma if gamma is None else gamma,
+                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+
+
+def _check_theorem3(tr):
+    """Constraints, α non-increasing, and J(t_k) + α_k ≤ α_0 at every solved sample."""
+    assert tr.max_constraint <= 1.0 + ROW_TOL
+    alpha = np.array([i["alpha"] for i in tr.step_info])
+    assert np.all(alpha[1:] <= alpha[:-1] * (1.0 + MONOTONE_RTOL))
+    J = np.interp(tr.law_times, tr.t, tr.cost)
+    solved = np.array([i["status"] == "optimal" for i in tr.step_info])
+    assert np.all(J[solved] + alpha[solved] <= alpha[0] * (1.0 + COST_RTOL))
+    assert tr.final_cost <= alpha[0] * (1.0 + COST_RTOL)
+
+
+@pytest.fixture(scope="module")
+def halves(arm):
+    return lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+
+
+@pytest.fixture(scope="module")
+def problem(arm, halves):
+    return Problem33(arm.system, arm.constraints, tau=arm.tau, Q_half=halves[0], R_half=halves[1])
+
+
+@pytest.fixture(scope="module")
+def nominal(arm):
+    mpc = _mpc(arm)
+    return mpc, _run(arm, mpc)
+
+
+# -- the conic data ---------------------------------------------------------------------
+def test_svec_is_clarabels_isometry(rng):
+    A, B = rng.normal(size=(2, 5, 5))
+    M, N = A + A.T, B + B.T
+    assert np.allclose(smat(svec(M), 5), M, atol=DATA_TOL, rtol=0)
+    assert svec(M) @ svec(N) == pytest.approx(np.trace(M @ N), abs=DATA_TOL * 100)
+    # the upper triangle by columns: (0,0), (0,1), (1,1), (0,2), (1,2), (2,2)
+    S = np.array([[1.0, 2.0, 4.0], [2.0, 3.0, 5.0], [4.0, 5.0, 6.0]])
+    r2 = np.sqrt(2.0)
+    assert np.allclose(svec(S), [1.0, 2 * r2, 3.0, 4 * r2, 5 * r2, 6.0], rtol=0, atol=DATA_TOL)
+
+
+def test_congruence_matrix(rng):
+    Gam = rng.normal(size=(4, 4))
+    M = rng.normal(size=(4, 4))
+    M = M + M.T
+    assert np.allclose(congruence_matrix(Gam) @ svec(M), svec(Gam.T @ M @ Gam), atol=DATA_TOL * 100, rtol=0)
+
+
+def test_conic_data_are_the_lmis(arm, halves, problem, rng):
+    """b0 + G z, block by block, equals the lmi.py matrices at the unpacked z."""
+    Qh, Rh = halves
+    n, eps = arm.system.n, lm.certify.SOLVE_MARGIN
+    X = rng.normal(size=(n, n))
+    X = X @ X.T
+    Y, alpha = rng.normal(size=(1, n)), 0.7
+    x = rng.normal(size=n)
+    blocks = problem.lmi_values(problem.pack(X, Y, alpha), x)
+    C, D = arm.constraints.lmi_rows()
+    state = [i for i in range(len(C)) if not np.any(D[i])]
+    other = [i for i in range(len(C)) if np.any(D[i])]
+    expect = [np.array([[1 - eps - C[i] @ X @ C[i]]]) for i in state]
+    expect.append(lmi.cost_decrease(arm.system, Qh, Rh, X, Y, alpha, arm.tau) - eps * np.eye(2 * n + 2))
+    expect += [lmi.constraint_row(C[i], D[i], X, Y, rhs=1 - eps) for i in other]
+    expect += [lmi.point_inclusion(x / np.sqrt(1 - eps), X), X - eps * np.eye(n)]
+    assert len(blocks) == len(expect)
+    for got, want in zip(blocks, expect, strict=True):
+        assert np.allclose(got, want, atol=DATA_TOL * 100, rtol=DATA_TOL)
+
+
+STATES = {
+    "x0": [1.1, 0.0, 0.0, 0.0],
+    "inner": [0.2, -1.0, 0.3, 0.5],
+    "small": [0.02, 0.1, -0.03, 0.05],
+    "rates": [0.5, 0.5, -0.5, 1.0],
+}
+
+
+@pytest.mark.parametrize("name", list(STATES))
+def test_direct_clarabel_equals_cvxpy(arm, halves, problem, name):
+    x = np.array(STATES[name])
+    lp = sdp.build_problem(arm.system, arm.constraints, tau=arm.tau, objective="min_alpha",
+                           Q_half=halves[0], R_half=halves[1], with_point=True)
+    lp.point.value = x
+    sdp.solve(lp, what="reference")
+    Xc, Kc, ac = sdp.values(lp)
+    problem.set_preconditioner(np.eye(arm.system.n))
+    plain = problem.solve(x)
+    # exact rescaling: T from the plain solution, σ deliberately off by 30 %
+    problem.set_preconditioner(np.linalg.cholesky(plain.X / plain.alpha))
+    scaled = problem.solve(x, scale=1.3 * plain.alpha)
+    for sol in (plain, scaled):
+        assert sol.status == "optimal"
+        assert sol.alpha == pytest.approx(ac, rel=ALPHA_RTOL)
+        assert np.linalg.norm(sol.X - Xc) <= X_RTOL * np.linalg.norm(Xc)
+        assert np.linalg.norm(sol.K - Kc) <= K_RTOL * np.linalg.norm(Kc)
+    problem.set_preconditioner(np.eye(arm.system.n))
+
+
+# -- the controller on the robot arm (Sec. 8) -------------------------------------------
+def test_is_a_controller(arm):
+    mpc = _mpc(arm)
+    assert isinstance(mpc, Controller)
+    law = mpc.law(0.0, arm.x0)
+    assert law.gain.shape == (1, 4)
+    assert {"alpha", "status", "fallback", "frozen", "wall_time", "solver_time", "iterations",
+            "level"} <= set(law.info)
+    assert law.info["level"] == pytest.approx(1.0, abs=1e-6)  # (33b) is active at the optimum
+    assert mpc.ellipsoid.contains(arm.x0, rtol=1e-9)
+
+
+def test_nominal_closed_loop(arm, arm_linear, nominal):
+    mpc, tr = nominal
+    _check_theorem3(tr)
+    assert tr.fallbacks <= 2  # 0 on the reference machine; an inaccurate solve near the floor may fall back
+    assert np.allclose(tr.sample_times, np.arange(20) * 0.125)
+    lin = _run(arm, arm_linear.controller())
+    assert tr.final_cost < 0.8 * lin.final_cost  # paper Fig. 6: clearly below the linear law
+    assert np.abs(tr.x[-1]).max() <= SETTLE * np.abs(arm.x0).max()
+    assert np.abs(lin.x[-1]).max() > np.abs(tr.x[-1]).max()
+    assert np.abs(tr.u).max() <= arm.u_max * (1 + ROW_TOL)
+
+
+def test_reset_makes_runs_reproducible(arm, nominal):
+    mpc, tr = nominal
+    again = _run(arm, mpc)
+    assert np.array_equal(again.x, tr.x)
+    assert [i["alpha"] for i in again.step_info] == [i["alpha"] for i in tr.step_info]
+
+
+class CurrentCertificateAdversary:
+    """γ ∈ {0, βz} maximising d/dt xᵀP_k x for the certificate the controller applies now."""
+
+    def __init__(self, system, mpc):
+        self.beta, self.G, self.mpc = system.beta, system.G, mpc
+
+    def evaluate(self, t, x, z):
+        e = self.mpc.ellipsoid
+        if e is None:
+            return self.beta * z
+        return np.where(2.0 * (x @ e.P @ self.G) * z > 0.0, self.beta * z, 0.0)
+
+
+@pytest.mark.parametrize("adversary", ["worst-case P0", "worst-case current P", "switching"])
+def test_robust_against_sector_members(arm, nominal, adversary):
+    first = nominal[1].step_info[0]["alpha"]
+    mpc = _mpc(arm)
+    mpc.law(0.0, arm.x0)
+    gamma = {
+        "worst-case P0": WorstCase(arm.system, mpc.ellipsoid.P),
+        "worst-case current P": CurrentCertificateAdversary(arm.system, mpc),
+        "switching": Switching(arm.system.beta, period=0.1),
+    }[adversary]
+    tr = _run(arm, mpc, gamma)
+    _check_theorem3(tr)
+    assert tr.step_info[0]["alpha"] == pytest.approx(first, rel=1e-9)
+    assert tr.final_cost > nominal[1].final_cost  # the adversary does cost something
+    assert mpc.ellipsoid.value(tr.x[-1]) < mpc.ellipsoid.alpha
+
+
+def test_starts_anywhere_in_the_terminal_region(arm, arm_terminal, rng):
+    """From states just inside Theorem 2's ellipsoid (a feasible point of (33)), against
+    the adversary of the current certificate."""
+    e = arm_terminal.ellipsoid
+    for d in rng.normal(size=(3, arm.system.n)):
+        mpc = _mpc(arm)
+        tr = _run(arm, mpc, CurrentCertificateAdversary(arm.system, mpc), x0=0.99 * e.boundary_point(d))
+        _check_theorem3(tr)
+        assert tr.step_info[0]["alpha"] <= e.alpha
+
+
+def test_non_equidistant_sampling(arm):
+    instants = [0.0, 0.05, 0.2, 0.25, 0.5, 0.6, 0.9, 1.3, 1.35, 1.9]
+    mpc = _mpc(arm, sample_time=instants)
+    assert mpc.sample_time == tuple(instants)
+    tr = _run(arm, mpc, t_final=2.5)
+    assert np.allclose(tr.sample_times, instants)
+    _check_theorem3(tr)
+
+
+def test_long_run_is_smooth_and_freezes(arm):
+    """10 s: once α_k ≤ alpha_floor the law is frozen; u has no late jumps."""
+    mpc = _mpc(arm)
+    tr = _run(arm, mpc, t_final=10.0)
+    _check_theorem3(tr)
+    frozen = [i["frozen"] for i in tr.step_info]
+    f = frozen.index(True)
+    assert all(frozen[f:]) and tr.step_info[-1]["status"] == "frozen"  # frozen for good
+    alpha = [i["alpha"] for i in tr.step_info]
+    floor = max(robust_mpc.ALPHA_FLOOR_RATIO * alpha[0], robust_mpc.ALPHA_FLOOR_MIN)
+    assert alpha[f] <= floor < alpha[f - 1]  # at the first solution below the floor
+    same_t = np.flatnonzero(np.diff(tr.t) == 0.0)  # a sampling instant appears twice
+    late = tr.t[same_t] >= 2.5
+    jumps = np.abs(tr.u[same_t + 1] - tr.u[same_t])[late]
+    assert np.all(jumps <= JUMP_TOL * arm.u_max)
+    tail = tr.t >= 5.0
+    assert np.sum(np.abs(np.diff(tr.u[tail, 0]))) <= JUMP_TOL * arm.u_max
+    assert np.abs(tr.x[-1]).max() <= 1e-6
+
+
+def test_alpha_floor_zero_keeps_solving(arm):
+    mpc = _mpc(arm, alpha_floor=0.0)
+    tr = _run(arm, mpc, t_final=2.5)
+    assert not any(i["frozen"] for i in tr.step_info)
+    _check_theorem3(tr)
+
+
+# -- failures -----------------------------------------------------------------------------
+def test_failed_solve_falls_back_to_previous_gain(arm, monkeypatch):
+    mpc = _mpc(arm)
+    real = mpc._problem.solve
+    calls = {"n": 0}
+
+    def flaky(x, *, scale=1.0):
+        calls["n"] += 1
+        if calls["n"] in (3, 4):
+            return ConicSolution("user_limit", None, None, None, 1e-3, 1)
+        return real(x, scale=scale)
+
+    monkeypatch.setattr(mpc._problem, "solve", flaky)
+    tr = _run(arm, mpc)
+    info = tr.step_info
+    assert [i["fallback"] for i in info[:5]] == [False, False, True, True, False]
+    assert tr.fallbacks >= 2  # (plus any inaccurate solve near the floor)
+    assert info[2]["status"] == "user_limit"
+    assert info[2]["alpha"] == info[3]["alpha"] == info[1]["alpha"]
+    _check_theorem3(tr)
+
+
+def test_unverified_solution_is_not_applied(arm, monkeypatch):
+    mpc = _mpc(arm)
+    K0 = mpc.law(0.0, arm.x0).gain.copy()
+    real = mpc._problem.solve
+
+    def wrong(x, *, scale=1.0):
+        sol = real(x, scale=scale)
+        return ConicSolution(sol.status, 10.0 * sol.X, 10.0 * sol.Y, sol.alpha, sol.solver_time,
+                             sol.iterations)  # violates the constraint rows
+
+    monkeypatch.setattr(mpc._problem, "solve", wrong)
+    law = mpc.law(0.125, 0.9 * arm.x0)
+    assert law.info["fallback"] and law.info["status"] == "optimal"
+    assert np.array_equal(law.gain, K0)
+
+
+def test_max_iter_one_cannot_start(arm):
+    mpc = _mpc(arm, solver_options={"max_iter": 1})
+    with pytest.raises(SolverError, match="max_iter"):
+        mpc.law(0.0, arm.x0)
+
+
+def test_outside_every_ellipsoid_raises(arm):
+    mpc = _mpc(arm)
+    with pytest.raises(OutsideRegionError, match="outside every ellipsoid"):
+        mpc.law(0.0, [1.6, 0.0, 0.0, 0.0])  # |x1| > π/2
+
+
+def test_bad_arguments(arm):
+    with pytest.raises(ValueError, match="sample_time"):
+        _mpc(arm, sample_time=None)
+    with pytest.raises(ValueError, match="sample_time"):
+        _mpc(arm, sample_time=[0.0, 0.2, 0.1])
+    with pytest.raises(ValueError, match="sample_time"):
+        _mpc(arm, sample_time=-0.1)
+    with pytest.raises(ValueError, match="alpha_floor"):
+        _mpc(arm, alpha_floor=-1.0)
+    with pytest.raises(ValueError, match="R"):
+        RobustMPC(arm.system, arm.constraints, arm.Q, [[0.0]], tau=2.68, sample_time=0.1)
+    with pytest.raises(ValueError, match="unknown Clarabel setting"):
+        _mpc(arm, solver_options={"max_iterations": 5})
+    with pytest.raises(DimensionError):
+        _mpc(arm).law(0.0, [1.0, 0.0])
+
+
+def test_status_names_cover_clarabel():
+    import clarabel
+
+    names = [s for s in dir(clarabel.SolverStatus) if not s.startswith("_") and s[0].isupper()]
+    assert set(names) - {"Unsolved", "CallbackTerminated"} <= set(_conic._STATUS)
