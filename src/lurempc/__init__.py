@@ -10,7 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 from . import examples, nonlinearities
 from .certify import Certificate
 from .constraints import Constraints
-from .control import ControlLaw, Controller, LinearFeedback, OfflineMPC, RobustMPC
+from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, RobustMPC
 from .design import (
     FeedbackDesign,
     LookupTable,
@@ -96,6 +96,8 @@ __all__ = [
     "LinearFeedback",
     "LookupTable",
     "OfflineMPC",
+    "QIHNMPC",
+    "QIHPlan",
     "RobustMPC",
     "design_offline_table",
     "LureSystem",

@@ -459,7 +459,8 @@ def plot_constraint_values(results: Results, *, constraints: Constraints | None 
         lines[name] = tuple(ax.plot(xs, ys, linestyle="none", marker=MARKERS[k % len(MARKERS)], markersize=7,
                                     color="0.0", markerfacecolor=st[name]["color"], label=name))
     limit = ax.axhline(1.0, **BOUND_STYLE, label="limit")
-    ax.set_xticks(range(len(results)), [textwrap.fill(c, 14) for c in results])
+    ax.set_xticks(range(len(results)), [textwrap.fill(c, 14) for c in results], rotation=30, ha="right",
+                  rotation_mode="anchor")
     ax.set_xlim(-0.5, len(results) - 0.5)
     ax.set_ylim(0.0, 1.1 * top)
     ax.set_ylabel(r"worst $c_i^\top x + d_i^\top u$")

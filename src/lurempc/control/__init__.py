@@ -3,6 +3,8 @@
 from .base import ControlLaw, Controller, sampling_instants
 from .linear import LinearFeedback
 from .offline_mpc import OfflineMPC
+from .qih_nmpc import QIHNMPC, QIHPlan
 from .robust_mpc import RobustMPC
 
-__all__ = ["ControlLaw", "Controller", "LinearFeedback", "OfflineMPC", "RobustMPC", "sampling_instants"]
+__all__ = ["ControlLaw", "Controller", "LinearFeedback", "OfflineMPC", "QIHNMPC", "QIHPlan", "RobustMPC",
+           "sampling_instants"]

@@ -15,6 +15,7 @@ parameters, so that the problem is built once and re-solved (DPP).
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -128,7 +129,10 @@ def solve(lp: LmiProblem, *, what: str, solver_options: dict[str, Any] | None = 
     """
     t0 = time.perf_counter()
     try:
-        lp.problem.solve(solver=SOLVER, **(solver_options or {}))
+        with warnings.catch_warnings():
+            # an inaccurate status is reported below and the solution is verified anyway
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            lp.problem.solve(solver=SOLVER, **(solver_options or {}))
     except cp.error.SolverError as exc:
         raise SolverError(f"{what}: Clarabel failed: {exc}", status="solver_error") from exc
     elapsed = time.perf_counter() - t0

@@ -1,0 +1,55 @@
+"""The figures of ``lurempc reproduce`` (the paper's Fig. 4–7, the ellipsoids, robustness)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+
+from .examples.arm import FlexibleLinkArm
+from .plotting import plot_cost, plot_ellipsoids, plot_robustness, plot_state_and_input, save_figure
+from .simulate import Trajectory
+
+__all__ = ["write_figures"]
+
+PAIRS = {
+    "fig5": ("fig5_offline_vs_linear", ("offline_nmpc", "linear")),
+    "fig6": ("fig6_offline_vs_robust", ("offline_nmpc", "robust_nmpc")),
+    "fig7": ("fig7_qih_vs_robust", ("qih_nmpc", "robust_nmpc")),
+}
+
+
+def write_figures(out: Path, fmt: str, arm: FlexibleLinkArm, designs: Mapping[str, Any],
+                  runs: Mapping[str, Trajectory], robustness: Mapping[str, Mapping[str, Trajectory]],
+                  labels: Mapping[str, str], styles: Mapping[str, Mapping[str, Any]]) -> dict[str, Path]:
+    """Draw and save every figure; returns {key: path}."""
+    named = {labels[k]: tr for k, tr in runs.items()}
+    files: dict[str, Path] = {}
+
+    art = plot_cost(named, styles=styles)
+    art.axes[0].set_title("Cost J(t) along the closed loop (cf. paper Fig. 4)")
+    files["fig4"] = save_figure(art.figure, out / f"fig4_cost.{fmt}")
+
+    for key, (stem, (a, b)) in PAIRS.items():
+        art = plot_state_and_input({labels[a]: runs[a], labels[b]: runs[b]}, state_index=0,
+                                   constraints=arm.constraints, styles=styles)
+        art.figure.suptitle(f"{labels[a]} vs {labels[b]} (cf. paper {key.replace('fig', 'Fig. ')})")
+        files[key] = save_figure(art.figure, out / f"{stem}.{fmt}")
+
+    ellipsoids = {
+        "Terminal region (Thm 2)": designs["terminal_region"].ellipsoid,
+        "Linear law's domain (Thm 1)": designs["linear_feedback"].ellipsoid,
+        "Offline table (Alg. 1)": list(designs["offline_table"].ellipsoids),
+    }
+    art = plot_ellipsoids(ellipsoids, i=0, j=2, constraints=arm.constraints, trajectories=named, styles=styles)
+    art.axes[0].set_title("Ellipsoids projected on (x1, x3), with the closed-loop runs")
+    files["ellipsoids"] = save_figure(art.figure, out / f"ellipsoids.{fmt}")
+
+    res = {labels[k]: dict(v) for k, v in robustness.items()}
+    art = plot_robustness(res, constraints=arm.constraints)
+    art.figure.suptitle("Robust controllers under adversarial sector members; QIH-NMPC with a wrong model")
+    files["robustness"] = save_figure(art.figure, out / f"robustness.{fmt}")
+    plt.close("all")
+    return files

@@ -1,0 +1,300 @@
+"""QIH-NMPC on the exact model (SPEC §5) with Theorem 2's terminal ingredients (SPEC §4)."""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+pytest.importorskip("casadi")
+
+import lurempc as lm  # noqa: E402
+from lurempc.control import _qih_ocp  # noqa: E402
+from lurempc.control.qih_nmpc import QIHNMPC  # noqa: E402
+from lurempc.errors import InfeasibleError, MissingDependencyError, SectorError  # noqa: E402
+from lurempc.simulate import simulate  # noqa: E402
+
+PREDICTION_ATOL = 1e-5
+"""RK4 (4 substeps of 6.25 ms) vs DOP853 at rtol 1e-11 over T_p = 2 s; measured 1.2e-6."""
+COST_RTOL = 1e-6
+"""Predicted objective (19) vs the integrated cost of the same input; measured 3e-9."""
+TERMINAL_TOL = 1e-6
+"""Slack on x_NᵀPx_N ≤ α, and on x_NᵀPx_N = α when the constraint binds (IPOPT stays ~1e-7 inside)."""
+CONSTRAINT_TOL = 1e-9
+"""Slack on the row values c_iᵀx + d_iᵀu ≤ 1 along a simulated run (rounding only)."""
+CLOSED_LOOP_ATOL = 1e-6
+"""Closed loops of different solvers (tolerance 1e-8) on a common grid; measured 3e-8."""
+
+ZERO = lambda z: 0.0 * z  # noqa: E731  - a sector member the model does not know
+MISMATCH_X0 = np.array([-0.9, 2.4, -0.9, -3.4])
+"""A state from which the exact model's loop is feasible throughout but γ = 0's is not."""
+BINDING_X0 = np.array([0.0, 6.55, 0.0, -6.55])
+"""x'Px = 8.64 > α = 5, feasible for T_p = 0.25 s (up to 6.559 along this direction)."""
+
+
+def _qih(arm, terminal, *, horizon=None, **kw):
+    return QIHNMPC(arm.system, arm.gamma, arm.constraints, arm.Q, arm.R, terminal,
+                   horizon=arm.qih_horizon if horizon is None else horizon,
+                   sample_time=arm.qih_sample_time, **{"jit": False, **kw})
+
+
+def _run(arm, controller, x0=None, t_final=None, nonlinearity=None):
+    return simulate(arm.system, controller, arm.x0 if x0 is None else x0,
+                    arm.t_final if t_final is None else t_final,
+                    nonlinearity=arm.gamma if nonlinearity is None else nonlinearity,
+                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+
+
+@pytest.fixture(scope="module")
+def qih(arm, arm_terminal):
+    """The paper's QIH-NMPC (T_p = 2 s, 80 intervals of 0.025 s), default solver, no JIT."""
+    return _qih(arm, arm_terminal)
+
+
+@pytest.fixture(scope="module")
+def nominal(arm, qih):
+    return _run(arm, qih)
+
+
+# -- the open-loop problem ---------------------------------------------------------------
+def test_prediction_agrees_with_accurate_integration(arm, arm_terminal, qih):
+    qih.reset()
+    qih.law(0.0, arm.x0)
+    plan = qih.plan
+    s, y, err = arm.system, np.append(arm.x0, 0.0), 0.0
+    for j, u in enumerate(plan.u):
+        def f(t, yy, u=u):
+            x = yy[:4]
+            return np.append(s.A @ x + s.G @ arm.gamma(s.H @ x) + s.B @ u, x @ arm.Q @ x + u @ arm.R @ u)
+
+        y = solve_ivp(f, (0.0, qih.sample_time), y, method="DOP853", rtol=1e-11, atol=1e-12).y[:, -1]
+        err = max(err, float(np.abs(y[:4] - plan.x[j + 1]).max()))
+    assert plan.x.shape == (81, 4) and plan.u.shape == (80, 1)
+    assert err <= PREDICTION_ATOL
+    exact = y[4] + y[:4] @ arm_terminal.P @ y[:4]
+    assert plan.cost == pytest.approx(exact, rel=COST_RTOL)
+    x_model, _ = qih.predict(arm.x0, plan.u)
+    np.testing.assert_allclose(x_model, plan.x, atol=1e-7)
+
+
+def test_first_plan_respects_bounds_and_terminal_set(arm, arm_terminal, qih):
+    qih.reset()
+    law = qih.law(0.0, arm.x0)
+    plan = qih.plan
+    assert np.abs(plan.u).max() <= arm.u_max
+    assert np.abs(plan.x[:, [0, 2]]).max() <= arm.x_max
+    assert law.info["terminal_value"] == pytest.approx(plan.x[-1] @ arm_terminal.P @ plan.x[-1])
+    assert law.info["terminal_value"] <= law.info["alpha"] + TERMINAL_TOL
+    for key in ("wall_time", "solve_time", "iterations", "status", "solver", "fallback", "retried", "cost"):
+        assert key in law.info
+    assert law.info["fallback"] is False and law.info["solver"] == "ipopt (cold start)"
+
+
+def test_terminal_constraint_binds_outside_the_region(arm, arm_terminal):
+    P, alpha = arm_terminal.P, arm_terminal.alpha
+    assert BINDING_X0 @ P @ BINDING_X0 > alpha
+    free = _qih(arm, SimpleNamespace(P=P, alpha=1e6, K=arm_terminal.K), horizon=0.25)
+    assert free.law(0.0, BINDING_X0).info["terminal_value"] > alpha + 1e-3  # it would leave E
+    mpc = _qih(arm, arm_terminal, horizon=0.25)
+    run = _run(arm, mpc, BINDING_X0, t_final=0.5)
+    values = np.array([i["terminal_value"] for i in run.step_info])
+    assert values[0] == pytest.approx(alpha, abs=TERMINAL_TOL)
+    assert np.all(values <= alpha + TERMINAL_TOL)
+    assert run.fallbacks == 0 and run.max_constraint <= 1.0 + CONSTRAINT_TOL
+
+
+def test_general_rows_at_every_node(arm):
+    """Rows with several coefficients are constraints g(w): a state row and a mixed row."""
+    C = np.vstack([arm.constraints.C, [0.5, 0.0, 0.5, 0.0], [0.0, -0.125, 0.0, 0.0]])
+    D = np.vstack([arm.constraints.D, [0.0], [-1.25]])  # (x1 + x3)/2 <= 1, u + 0.1 x2 >= -0.8
+    cons = lm.Constraints(C, D)
+    term = lm.design_terminal_region(arm.system, cons, arm.Q, arm.R, tau=arm.tau, alpha_max=arm.alpha_max)
+    mpc = QIHNMPC(arm.system, arm.gamma, cons, arm.Q, arm.R, term, horizon=1.0, sample_time=0.025, jit=False)
+    mpc.law(0.0, arm.x0)
+    values = cons.values(mpc.plan.x[:-1], mpc.plan.u)
+    assert values.max() <= 1.0 + CONSTRAINT_TOL
+    assert values[0, -1] == pytest.approx(1.0, abs=TERMINAL_TOL)  # the mixed row binds (u0 = -0.8)
+    assert (cons.C[-2] @ mpc.plan.x[-1]) <= 1.0 + CONSTRAINT_TOL  # state rows also at x_N
+    mpc.reset()  # a state row violated at x(t_k) itself is data, not a constraint of the problem
+    x = np.array([1.2, -3.0, 0.802, -3.0])
+    assert cons.values(x, [0.0])[-2] > 1.0
+    assert mpc.law(0.0, x).info["fallback"] is False
+    assert cons.values(mpc.plan.x[1:-1], mpc.plan.u[1:]).max() <= 1.0 + CONSTRAINT_TOL
+
+
+def test_infeasible_first_problem_raises(arm, qih):
+    qih.reset()
+    with pytest.raises(InfeasibleError, match="outside the feasible region") as exc:
+        qih.law(0.0, [0.0, 0.0, 1.5, 3.0])
+    assert exc.value.status == "Infeasible_Problem_Detected"
+
+
+def test_failed_solve_falls_back_to_the_shifted_plan(arm, qih):
+    qih.reset()
+    qih.law(0.0, arm.x0)
+    first = qih.plan
+    law = qih.law(qih.sample_time, [0.0, 0.0, 1.5, 3.0])
+    assert law.info["fallback"] is True and law.info["retried"] is True
+    assert qih.plan.fallback
+    np.testing.assert_allclose(law.input, first.u[1])
+    np.testing.assert_allclose(qih.plan.x[1:-1], first.x[2:])
+    recovered = qih.law(2 * qih.sample_time, first.x[2])
+    assert recovered.info["fallback"] is False
+
+
+# -- the closed loop on the robot arm ------------------------------------------------------
+def test_closed_loop_on_the_arm(arm, arm_linear, nominal):
+    linear = _run(arm, arm_linear.controller())
+    assert nominal.fallbacks == 0
+    assert nominal.max_constraint <= 1.0 + CONSTRAINT_TOL
+    assert np.abs(nominal.u).max() <= arm.u_max
+    assert all(i["terminal_value"] <= i["alpha"] + TERMINAL_TOL for i in nominal.step_info)
+    assert nominal.cost[-1] < linear.cost[-1]  # measured 1.459 vs 2.875 (Theorem 1's law)
+    assert np.abs(nominal.u).max() > 1.5 * np.abs(linear.u).max()  # measured 1.021 vs 0.563
+    assert np.abs(nominal.x[-1]).max() < 0.05  # 0.0105; the linear law has not settled (1.36)
+
+
+def test_exact_model_cost_bounded_by_first_value(nominal):
+    """With the exact model, J(∞) ≤ V(x0), the first problem's optimal value (Sec. 4)."""
+    assert nominal.cost[-1] <= nominal.step_info[0]["cost"] * (1.0 + COST_RTOL)
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
+def test_closed_loop_independent_of_solver(arm, arm_terminal, nominal, solver):
+    run = _run(arm, _qih(arm, arm_terminal, solver=solver), t_final=1.0)
+    grid = np.linspace(0.0, 1.0, 41)
+    np.testing.assert_allclose(run.sample(grid), nominal.sample(grid), atol=CLOSED_LOOP_ATOL)
+    assert run.fallbacks == 0
+    assert all(i["solver"].startswith(("ipopt", "sqpmethod")) for i in run.step_info)
+
+
+@pytest.mark.skipif(_qih_ocp.c_compiler() is None, reason="no C compiler for CasADi's JIT")
+def test_jit_closed_loop_matches(arm, arm_terminal, nominal):
+    mpc = _qih(arm, arm_terminal, jit=None)
+    assert mpc.jit
+    run = _run(arm, mpc)
+    grid = np.linspace(0.0, arm.t_final, 101)
+    np.testing.assert_allclose(run.sample(grid), nominal.sample(grid), atol=CLOSED_LOOP_ATOL)
+    assert {i["solver"] for i in run.step_info[1:]} == {"sqpmethod+qrqp (jit)"}
+
+
+# -- the nominal-model caveat ------------------------------------------------------------
+def test_mismatch_from_the_paper_state_loses_the_cost_bound(arm, qih, nominal):
+    """True γ = 0 (in the sector), model sin z + z: still feasible, slower, V(x0) no bound."""
+    run = _run(arm, qih, nonlinearity=ZERO)
+    value = run.step_info[0]["cost"]
+    assert run.fallbacks == 0 and run.max_constraint <= 1.0 + CONSTRAINT_TOL
+    assert run.cost[-1] > 1.3 * value  # measured 2.045 vs V(x0) = 1.459
+    assert np.abs(run.x[-1]).max() > 5 * np.abs(nominal.x[-1]).max()  # 0.164 vs 0.0105
+
+
+def test_mismatch_can_violate_the_constraints(arm, qih):
+    exact = _run(arm, qih, MISMATCH_X0)
+    assert exact.fallbacks == 0 and exact.max_constraint <= 1.0 + CONSTRAINT_TOL
+    wrong = _run(arm, qih, MISMATCH_X0, nonlinearity=ZERO)
+    assert wrong.fallbacks > 0  # measured 9: the problem became infeasible
+    assert "Infeasible_Problem_Detected" in {i["status"] for i in wrong.step_info}
+    assert wrong.max_constraint > 1.01  # measured 1.031: x3 passes -π/2
+    assert wrong.cost[-1] > 2 * exact.cost[-1]
+
+
+# -- the prediction model -------------------------------------------------------------
+def test_plain_numpy_function_is_a_valid_model(arm, arm_terminal, qih):
+    qih.reset()
+    u_lib = qih.law(0.0, arm.x0).input
+    mpc = QIHNMPC(arm.system, lambda z: np.sin(z) + z, arm.constraints, arm.Q, arm.R, arm_terminal,
+                  horizon=arm.qih_horizon, sample_time=arm.qih_sample_time, jit=False)
+    np.testing.assert_allclose(mpc.law(0.0, arm.x0).input, u_lib, atol=1e-8)
+
+
+def test_function_without_symbolic_form_is_rejected(arm, arm_terminal):
+    def opaque(z):
+        return np.asarray(z, dtype=float) * 1.5
+
+    with pytest.raises(SectorError, match="symbolic"):
+        QIHNMPC(arm.system, opaque, arm.constraints, arm.Q, arm.R, arm_terminal, horizon=0.05, sample_time=0.025)
+
+
+def test_non_static_member_is_rejected(arm, arm_terminal):
+    class Switching(lm.nonlinearities.SectorNonlinearity):
+        static = False
+
+        def __call__(self, z):
+            return np.asarray(z, dtype=float)
+
+    with pytest.raises(SectorError, match="static"):
+        QIHNMPC(arm.system, Switching(2.0), arm.constraints, arm.Q, arm.R, arm_terminal,
+                horizon=0.05, sample_time=0.025)
+
+
+@pytest.mark.parametrize("gamma, what", [(lambda z: 3.0 * z, "sector"), (np.sin, "sector")])
+def test_model_outside_the_sector_is_rejected(arm, arm_terminal, gamma, what):
+    with pytest.raises(SectorError, match=what):
+        QIHNMPC(arm.system, gamma, arm.constraints, arm.Q, arm.R, arm_terminal, horizon=0.05, sample_time=0.025)
+
+
+def test_math_module_function_is_rejected(arm, arm_terminal):
+    import math
+
+    with pytest.raises(SectorError, match="numpy functions"):
+        QIHNMPC(arm.system, lambda z: np.array([math.sin(z[0])]) + z, arm.constraints, arm.Q, arm.R, arm_terminal,
+                horizon=0.05, sample_time=0.025)
+
+
+def test_wrong_symbolic_form_is_rejected(arm, arm_terminal):
+    class Wrong(lm.nonlinearities.SinPlusIdentity):
+        def symbolic(self, z):
+            return z
+
+    with pytest.raises(SectorError, match="disagrees"):
+        QIHNMPC(arm.system, Wrong(), arm.constraints, arm.Q, arm.R, arm_terminal, horizon=0.05, sample_time=0.025)
+
+
+# -- arguments, options, dependencies ------------------------------------------------------------
+def test_argument_checks(arm, arm_terminal):
+    with pytest.raises(ValueError, match="integer multiple"):
+        _qih(arm, arm_terminal, horizon=0.06)
+    with pytest.raises(ValueError, match="solver"):
+        _qih(arm, arm_terminal, horizon=0.05, solver="snopt")
+    with pytest.raises(TypeError, match="design_terminal_region"):
+        _qih(arm, np.eye(4), horizon=0.05)
+    with pytest.raises(ValueError, match="substeps"):
+        _qih(arm, arm_terminal, horizon=0.05, substeps=0)
+
+
+def test_jit_without_compiler_falls_back(arm, arm_terminal, monkeypatch):
+    monkeypatch.setattr(_qih_ocp, "c_compiler", lambda: None)
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        mpc = _qih(arm, arm_terminal, horizon=0.05, jit=True)
+    assert mpc.jit is False
+    assert mpc.law(0.0, arm.x0).info["fallback"] is False
+
+
+def test_solvers_print_nothing(arm, arm_terminal, capfd):
+    mpc = _qih(arm, arm_terminal, horizon=0.1)
+    mpc.law(0.0, arm.x0)
+    mpc.law(0.025, mpc.plan.x[1])
+    out, err = capfd.readouterr()
+    assert out == "" and err == ""
+
+
+def test_missing_casadi_names_the_extra(arm, arm_terminal, monkeypatch):
+    monkeypatch.setattr(_qih_ocp, "ca", None)
+    monkeypatch.setitem(sys.modules, "casadi", None)
+    with pytest.raises(MissingDependencyError, match=r"lurempc\[nmpc\]"):
+        _qih(arm, arm_terminal, horizon=0.05)
+
+
+def test_reset_forgets_the_warm_start(arm, qih):
+    qih.reset()
+    qih.law(0.0, arm.x0)
+    assert qih.law(qih.sample_time, qih.plan.x[1]).info["solver"].startswith("sqpmethod")
+    qih.reset()
+    assert qih.plan is None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert qih.law(0.0, arm.x0).info["solver"] == "ipopt (cold start)"

@@ -1,0 +1,75 @@
+"""`lurempc reproduce --quick`: the files and the schema of summary.json."""
+
+import json
+import math
+
+import pytest
+
+pytest.importorskip("casadi")
+
+from lurempc.cli import main  # noqa: E402
+
+CONTROLLERS = {"linear", "qih_nmpc", "robust_nmpc", "offline_nmpc"}
+METRICS = {
+    "J_final": float, "max_abs_u": float, "max_abs_x1": float, "max_abs_x3": float,
+    "worst_constraint": float, "final_state_norm": float, "settled": bool, "n_steps": int,
+    "compute_median_ms": float, "compute_p90_ms": float, "compute_total_ms": float, "compute_load": float,
+    "fallbacks": int, "switching_events": int,
+}
+FILES = ["fig4_cost.png", "fig5_offline_vs_linear.png", "fig6_offline_vs_robust.png", "fig7_qih_vs_robust.png",
+         "ellipsoids.png", "robustness.png", "summary.json", "report.md", "offline_table.h", "offline_table.c",
+         "offline_table.json"]
+
+
+@pytest.fixture(scope="module")
+def result_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    assert main(["reproduce", "--quick", "--out", str(out)]) == 0
+    return out
+
+
+def test_all_files_written(result_dir):
+    for name in FILES:
+        path = result_dir / name
+        assert path.is_file() and path.stat().st_size > 0, name
+
+
+def _check_metrics(m):
+    for key, typ in METRICS.items():
+        assert isinstance(m[key], typ), key
+    assert m["settling_time_s"] is None or isinstance(m["settling_time_s"], float)
+    assert m["settled"] == (m["settling_time_s"] is not None)
+    assert all(math.isfinite(m[k]) for k, t in METRICS.items() if t is float)
+
+
+def test_summary_schema(result_dir):
+    s = json.loads((result_dir / "summary.json").read_text())
+    assert s["schema_version"] == 1
+    assert {"lurempc", "numpy", "scipy", "cvxpy", "clarabel", "casadi"} <= set(s["versions"])
+    assert s["settings"]["quick"] is True and s["settings"]["t_final"] == 2.5
+    assert set(s["controllers"]) == CONTROLLERS
+    for m in s["controllers"].values():
+        _check_metrics(m)
+    for key in ("terminal_region", "linear_feedback"):
+        d = s["designs"][key]
+        assert len(d["P"]) == 4 and len(d["K"]) == 1 and d["alpha"] > 0 and d["tau"] > 0
+    assert s["designs"]["offline_table"]["n_ellipsoids"] == len(s["designs"]["offline_table"]["alpha"])
+    assert set(s["robustness"]) == CONTROLLERS
+    for per in s["robustness"].values():
+        for m in per.values():
+            _check_metrics(m)
+    assert all(set(f) == {"claim", "agrees", "measured"} for f in s["findings"])
+
+
+def test_certified_controllers_keep_constraints_under_adversaries(result_dir):
+    s = json.loads((result_dir / "summary.json").read_text())
+    for key in ("linear", "robust_nmpc", "offline_nmpc"):
+        for m in s["robustness"][key].values():
+            assert m["worst_constraint"] <= 1.0 + 1e-6
+
+
+def test_report_embeds_figures_and_table(result_dir):
+    text = (result_dir / "report.md").read_text()
+    assert "| controller |" in text
+    for name in FILES[:6]:
+        assert f"]({name})" in text
