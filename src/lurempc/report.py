@@ -77,7 +77,8 @@ def findings(runs: Mapping[str, Mapping[str, Any]], arm: FlexibleLinkArm) -> lis
     if "linear" in runs:
         lin = runs["linear"]
         claim("the linear law has not settled by 2.5 s (Fig. 5)", not lin["settled"],
-              f"norm x(2.5) = {lin['final_state_norm']:.3g}, settling time {lin['settling_time_s']}")
+              f"norm x(2.5) = {lin['final_state_norm']:.3g}, "
+              + ("not settled" if lin["settling_time_s"] is None else f"settled at {lin['settling_time_s']} s"))
     if "offline_nmpc" in runs and "linear" in runs:
         off, lin = runs["offline_nmpc"], runs["linear"]
         claim("offline NMPC converges faster than the linear law (Fig. 5)",
@@ -152,6 +153,14 @@ def write_report(summary: Mapping[str, Any], labels: Mapping[str, str], figures:
     if s.get("variants"):
         lines += ["", "## Variants", "", s["variants_note"], "",
                   markdown_table(s["variants"], {"offline_nmpc_major_axis": "Offline NMPC, major-axis points"})]
+        var = s["variants"].get("offline_nmpc_major_axis")
+        rob = s["controllers"].get("robust_nmpc")
+        if var and rob:
+            below = var["J_final"] < rob["J_final"]
+            lines += ["", f"With the major-axis points J(T) = {var['J_final']:.4f}, "
+                      + ("below" if below else "above") + f" the robust NMPC's {rob['J_final']:.4f}: "
+                      + ("the offline/robust ordering of Fig. 4 depends on the choice of the points x_j."
+                         if below else "the ordering of Fig. 4 does not depend on this choice here.")]
     lines += ["", "## Robustness (worst constraint value over the run; ≤ 1 is feasible)", ""]
     rob = s["robustness"]
     cases = sorted({c for v in rob.values() for c in v})
