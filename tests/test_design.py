@@ -123,6 +123,7 @@ def _sector_members(system, P):
     }
 
 
+@pytest.mark.filterwarnings("ignore:.*edge of the bracket:RuntimeWarning")
 @pytest.mark.parametrize("seed", range(8))
 @pytest.mark.parametrize("theorem", ["Theorem 1", "Theorem 2"])
 def test_random_plants_boundary_points_stay_inside(seed, theorem):

@@ -43,8 +43,13 @@ def write_figures(out: Path, fmt: str, arm: FlexibleLinkArm, designs: Mapping[st
         "Linear law's domain (Thm 1)": designs["linear_feedback"].ellipsoid,
         "Offline table (Alg. 1)": list(designs["offline_table"].ellipsoids),
     }
-    art = plot_ellipsoids(ellipsoids, i=0, j=2, constraints=arm.constraints, trajectories=named, styles=styles)
-    art.axes[0].set_title("Ellipsoids projected on (x1, x3), with the closed-loop runs")
+    region_styles = {
+        "Terminal region (Thm 2)": {"color": "0.0", "linestyle": "-.", "linewidth": 2.0},
+        "Linear law's domain (Thm 1)": {"color": "0.6", "linestyle": "-.", "linewidth": 2.0},
+    }
+    art = plot_ellipsoids(ellipsoids, i=0, j=2, constraints=arm.constraints, trajectories=named,
+                          styles={**styles, **region_styles})
+    art.axes[0].set_title("Projections on (x1, x3); E_0 of the table = terminal region", fontsize="medium")
     files["ellipsoids"] = save_figure(art.figure, out / f"ellipsoids.{fmt}")
 
     res = {labels[k]: dict(v) for k, v in robustness.items()}
