@@ -1,0 +1,213 @@
+"""Styles, result type and helpers shared by the plot functions (internal)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure, SubFigure
+from matplotlib.legend import Legend
+from matplotlib.lines import Line2D
+
+from ..constraints import Constraints
+from ..errors import DimensionError
+from ..simulate import Trajectory
+
+DEFAULT_STYLES: tuple[Mapping[str, Any], ...] = tuple(
+    {"color": c, "linestyle": ls, "linewidth": 1.6} for ls in ("-", "--", ":", "-.") for c in ("0.0", "0.6")
+)
+"""Black solid, grey solid, black dashed, grey dashed, black dotted, ... (as in Fig. 4)."""
+
+BOUND_STYLE: Mapping[str, Any] = {"color": "0.0", "linestyle": (0, (7, 4)), "linewidth": 0.9}
+"""Constraint lines: thin, black, long dashes (unlike the curves' thicker ``--``)."""
+
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<")
+SUPPORTED_FORMATS = ("png", "svg", "pdf")
+Styles = Mapping[str, Mapping[str, Any]] | None
+Interval = float | tuple[float, float] | None
+Results = Mapping[str, Mapping[str, Trajectory]]
+
+
+@dataclass(frozen=True, eq=False)
+class FigureArtists:
+    """What a ``plot_*`` function drew.
+
+    Attributes
+    ----------
+    axes : tuple of Axes
+        The axes drawn on, in order (e.g. (state axis, input axis)).
+    lines : mapping of str to tuple of Line2D
+        The curves of each trajectory (of each nonlinearity in :func:`plot_robustness`).
+    regions : mapping of str to tuple of Line2D
+        The outlines of each ellipsoid (several for a nested sequence).
+    bounds : tuple of Line2D
+        The constraint lines (dashed).
+    legends : tuple of Legend
+    """
+
+    axes: tuple[Axes, ...]
+    lines: Mapping[str, tuple[Line2D, ...]] = field(default_factory=dict)
+    regions: Mapping[str, tuple[Line2D, ...]] = field(default_factory=dict)
+    bounds: tuple[Line2D, ...] = ()
+    legends: tuple[Legend, ...] = ()
+
+    @property
+    def figure(self) -> Figure:
+        """The top-level figure (pass it to :func:`save_figure`)."""
+        fig = self.axes[0].figure
+        while isinstance(fig, SubFigure):
+            fig = fig.figure
+        return fig  # type: ignore[return-value]
+
+
+# -- helpers ------------------------------------------------------------------------------
+def _label(name: str, unit: str | None) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+def _x_name(i: int) -> str:
+    return f"$x_{{{i + 1}}}$"
+
+
+def _style_map(names: Sequence[str], styles: Styles) -> dict[str, dict[str, Any]]:
+    """``styles[name]`` where given, else the next of :data:`DEFAULT_STYLES`, in order."""
+    out, k = {}, 0
+    for name in names:
+        if styles is not None and name in styles:
+            out[name] = dict(styles[name])
+        else:
+            out[name], k = dict(DEFAULT_STYLES[k % len(DEFAULT_STYLES)]), k + 1
+    return out
+
+
+def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
+    return ax if ax is not None else plt.subplots(figsize=figsize, layout="constrained")[1]
+
+
+def _check_runs(runs: Mapping[str, Trajectory], what: str = "trajectories") -> Trajectory:
+    """Check ``{name: Trajectory}`` (non-empty) and return its first run."""
+    if not isinstance(runs, Mapping) or not runs:
+        raise ValueError(f"pass {what} as a non-empty mapping {{name: Trajectory}}, e.g. {{'linear': traj}}")
+    for name, tr in runs.items():
+        if not isinstance(tr, Trajectory):
+            raise TypeError(f"{what}[{name!r}] is a {type(tr).__name__}, not a Trajectory from simulate()")
+    return next(iter(runs.values()))
+
+
+def _check_index(what: str, index: int, size: int) -> int:
+    if not 0 <= int(index) < size:
+        raise DimensionError(f"{what}={index} is out of range for {size} components (indices are 0-based)")
+    return int(index)
+
+
+def _interval(name: str, bounds: Interval) -> tuple[float, float] | None:
+    """A scalar b means [−b, b]."""
+    if bounds is None:
+        return None
+    if np.ndim(bounds) == 0:
+        return (-abs(float(bounds)), abs(float(bounds)))  # type: ignore[arg-type]
+    lo, hi = (float(v) for v in bounds)  # type: ignore[union-attr]
+    if not lo < hi:
+        raise ValueError(f"{name} must be b (for ±b) or (lower, upper) with lower < upper, got {bounds!r}")
+    return (lo, hi)
+
+
+def _box(constraints: Constraints | None, index: int, *, state: bool) -> tuple[float, float] | None:
+    """The interval of one component implied by the rows (eq. 4) that involve only it."""
+    if constraints is None:
+        return None
+    own, other = (constraints.C, constraints.D) if state else (constraints.D, constraints.C)
+    mask = ~np.any(np.delete(own, index, axis=1) != 0.0, axis=1) & ~np.any(other != 0.0, axis=1)
+    a = own[mask, index]
+    return (float(np.max(1.0 / a[a < 0])) if np.any(a < 0) else -np.inf,
+            float(np.min(1.0 / a[a > 0])) if np.any(a > 0) else np.inf)
+
+
+def _resolve(first: Trajectory, state_index: int, input_index: int, x_bounds: Interval, u_bounds: Interval,
+             constraints: Constraints | None) -> tuple[int, int, int, Any, Any]:
+    """Checked (i, j, m, x interval, u interval); a bound not given comes from the constraints."""
+    n, m = first.x.shape[1], first.u.shape[1]
+    i, j = _check_index("state_index", state_index, n), _check_index("input_index", input_index, m)
+    if constraints is not None:
+        constraints.check_dimensions(n, m)
+    xb = _interval("x_bounds", x_bounds) or _box(constraints, i, state=True)
+    return i, j, m, xb, _interval("u_bounds", u_bounds) or _box(constraints, j, state=False)
+
+
+def _draw_bounds(ax: Axes, interval: tuple[float, float] | None, label: str) -> list[Line2D]:
+    lines: list[Line2D] = []
+    for v in interval or ():
+        if np.isfinite(v):
+            lines.append(ax.axhline(v, **BOUND_STYLE, label="_nolegend_" if lines else label))
+    return lines
+
+
+def _time_axis(ax: Axes, runs: Mapping[str, Trajectory], time_unit: str | None) -> None:
+    t0, t1 = min(float(r.t[0]) for r in runs.values()), max(float(r.t[-1]) for r in runs.values())
+    if t1 > t0:
+        ax.set_xlim(t0, t1)
+    ax.set_xlabel(_label("$t$", time_unit))
+
+
+def _state_input(ax_x: Axes, ax_u: Axes, runs: Mapping[str, Trajectory], st: dict[str, dict[str, Any]],
+                 resolved: tuple[int, int, int, Any, Any], units: tuple[str | None, str | None, str | None],
+                 bound_label: str) -> tuple[dict[str, tuple[Line2D, ...]], list[Line2D]]:
+    """Draw x_i(t) on ax_x and u_j(t) on ax_u (as stored: steps at the sampling instants)."""
+    i, j, m, xb, ub = resolved
+    lines = {name: (ax_x.plot(tr.t, tr.x[:, i], label=name, **st[name])[0],
+                    ax_u.plot(tr.t, tr.u[:, j], label=name, **st[name])[0]) for name, tr in runs.items()}
+    bounds = _draw_bounds(ax_x, xb, bound_label)
+    bounds += _draw_bounds(ax_u, ub, "_nolegend_" if bounds else bound_label)
+    ax_x.set_ylabel(_label(_x_name(i), units[1]))
+    ax_u.set_ylabel(_label("$u$" if m == 1 else f"$u_{{{j + 1}}}$", units[2]))
+    for ax in (ax_x, ax_u):
+        _time_axis(ax, runs, units[0])
+    return lines, bounds
+
+
+def _legend(ax: Axes, handles: Sequence[Line2D], outside: bool, ncol: int) -> Legend:
+    """Below the axes of a figure made here (so no data is hidden), else inside ``ax``."""
+    handles = [h for h in handles if not str(h.get_label()).startswith("_")]
+    if outside:
+        return ax.get_figure().legend(handles=handles, loc="outside lower center",  # type: ignore[union-attr]
+                                      ncol=min(len(handles), ncol), frameon=False)
+    return ax.legend(handles=handles, loc="best", fontsize="small")
+
+
+# -- time plots -----------------------------------------------------------------------------
+
+def save_figure(fig: Figure, path: str | Path, *, format: str | None = None, dpi: float = 200.0) -> Path:
+    """Write a figure as png, svg or pdf, creating the parent folders, then close it.
+
+    Parameters
+    ----------
+    fig : Figure
+    path : str or Path
+        Destination; its suffix gives the format unless ``format`` is given.
+    format : {"png", "svg", "pdf"}, optional
+    dpi : float
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        If the format is not png, svg or pdf.
+    """
+    out = Path(path)
+    fmt = (format or out.suffix.lstrip(".")).lower()
+    if fmt not in SUPPORTED_FORMATS:
+        raise ValueError(f"cannot save {str(out)!r} as {fmt!r}: use a .png, .svg or .pdf path, or format=")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        fig.savefig(out, format=fmt, dpi=dpi)
+    finally:
+        plt.close(fig)
+    return out
