@@ -188,3 +188,23 @@ def test_terminal_region_bad_input(arm, kwargs, err, match):
 def test_constraints_must_match_system(arm):
     with pytest.raises(lm.DimensionError):
         lm.design_linear_feedback(arm.system, lm.Constraints.box(3, 1, u_max=1.0))
+
+
+UNITS_RTOL = 1e-6  # log det X after undoing a change of units, relative (solver accuracy)
+
+
+@pytest.mark.parametrize("scales", [[180 / np.pi] * 4, [180 / np.pi, 1.0, 180 / np.pi, 1.0], [1e3] * 4,
+                                    [1e-2, 1e1, 1e-3, 1.0]])
+def test_designs_do_not_depend_on_state_units(arm, arm_terminal, arm_linear, scales):
+    """x̃ = S x (e.g. degrees): the same ellipsoid, log det X̃ = log det X + 2 log det S."""
+    S = np.diag(scales)
+    Si = np.linalg.inv(S)
+    s = arm.system
+    s2 = lm.LureSystem(S @ s.A @ Si, S @ s.B, S @ s.G, s.H @ Si, s.beta)
+    c2 = lm.Constraints(arm.constraints.C @ Si, arm.constraints.D)
+    shift = 2.0 * np.log(np.prod(scales))
+    lin = lm.design_linear_feedback(s2, c2, tau=arm.tau)
+    term = lm.design_terminal_region(s2, c2, Si @ arm.Q @ Si, arm.R, tau=arm.tau, alpha_max=arm.alpha_max)
+    assert lin.log_det - shift == pytest.approx(arm_linear.log_det, rel=UNITS_RTOL)
+    assert term.log_det - shift == pytest.approx(arm_terminal.log_det, rel=UNITS_RTOL)
+    np.testing.assert_allclose(term.K @ S, arm_terminal.K, rtol=1e-3, atol=1e-4)

@@ -8,7 +8,7 @@ from lurempc.certify import ROW_TOL, STRICT_TOL
 from lurempc.control.base import Controller
 from lurempc.control.offline_mpc import OfflineMPC
 from lurempc.design.offline import BOUNDARY_RTOL, FIRST_POINT_FRACTION, LookupTable, design_offline_table
-from lurempc.errors import DimensionError, InfeasibleError, OutsideRegionError
+from lurempc.errors import DimensionError, InfeasibleError, OutsideRegionError, SolverError
 from lurempc.nonlinearities import LowerEdge, Switching, UpperEdge, WorstCase
 from lurempc.simulate import simulate
 
@@ -130,9 +130,13 @@ def test_a_point_outside_the_previous_ellipsoid_is_rejected_naming_j(arm):
 
 @pytest.mark.filterwarnings("ignore:Solution may be inaccurate")
 def test_infeasible_step_raises_naming_j(arm, arm_terminal):
-    """A point on ∂E_0 leaves no room for the back-off of (33b) and (42)."""
+    """A point on ∂E_0 leaves no room for the back-off of (33b) and (42).
+
+    The problem is infeasible by less than the back-off, so Clarabel reports either
+    infeasibility or a failure; both must be typed errors naming the step j.
+    """
     x1 = (1.0 - 1e-12) * arm_terminal.ellipsoid.boundary_point(arm.x0)
-    with pytest.raises(InfeasibleError, match=r"j=1"):
+    with pytest.raises((InfeasibleError, SolverError), match=r"j=1"):
         design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=2,
                              points=[x1], alpha_max=arm.alpha_max)
 

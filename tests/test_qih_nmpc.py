@@ -97,7 +97,7 @@ def test_first_plan_respects_bounds_and_terminal_set(arm, arm_terminal, qih):
 def test_terminal_constraint_binds_outside_the_region(arm, arm_terminal):
     P, alpha = arm_terminal.P, arm_terminal.alpha
     assert BINDING_X0 @ P @ BINDING_X0 > alpha
-    free = _qih(arm, SimpleNamespace(P=P, alpha=1e6, K=arm_terminal.K), horizon=0.25)
+    free = _qih(arm, SimpleNamespace(P=P, alpha=1e6, K=arm_terminal.K), horizon=0.25, check_terminal=False)
     assert free.law(0.0, BINDING_X0).info["terminal_value"] > alpha + 1e-3  # it would leave E
     mpc = _qih(arm, arm_terminal, horizon=0.25)
     run = _run(arm, mpc, BINDING_X0, t_final=0.5)
@@ -298,3 +298,12 @@ def test_reset_forgets_the_warm_start(arm, qih):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert qih.law(0.0, arm.x0).info["solver"] == "ipopt (cold start)"
+
+
+def test_terminal_for_other_data_is_refused(arm, arm_terminal):
+    """Lemma 2 (iii) needs (26)-(27) for the controller's own Q and R."""
+    with pytest.raises(lm.VerificationError, match="terminal"):
+        QIHNMPC(arm.system, arm.gamma, arm.constraints, 100.0 * arm.Q, arm.R, arm_terminal,
+                horizon=0.25, sample_time=arm.qih_sample_time)
+    with pytest.raises(TypeError, match="check_terminal=False"):
+        _qih(arm, SimpleNamespace(P=arm_terminal.P, alpha=arm_terminal.alpha), horizon=0.25)

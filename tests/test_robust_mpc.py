@@ -314,3 +314,13 @@ def test_status_names_cover_clarabel():
 
     names = [s for s in dir(clarabel.SolverStatus) if not s.startswith("_") and s[0].isupper()]
     assert set(names) - {"Unsolved", "CallbackTerminated"} <= set(_conic._STATUS)
+
+
+def test_fallback_outside_the_sector_is_flagged_uncertified(arm):
+    """A plant outside the sector (γ = −6 z) defeats the certificate; info says so."""
+    mpc = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, sample_time=arm.robust_sample_time)
+    x0 = 0.5 * np.asarray(arm.x0)
+    tr = simulate(arm.system, mpc, x0, 1.0, nonlinearity=lambda z: -6.0 * z)
+    flags = [(i["fallback"], i["certified"]) for i in tr.step_info]
+    assert all(c for f, c in flags if not f)  # a new solution is always certified at x_k
+    assert any(not c for _, c in flags)

@@ -13,7 +13,9 @@ Margins
     point inclusion (33b) and the nesting (42) with the same back-off. This absorbs
     the interior-point solver's feasibility error (≈ 1e-8 relative for Clarabel).
 ``STRICT_TOL``
-    A strict LMI is accepted when its smallest eigenvalue is ≥ STRICT_TOL > 0.
+    A strict LMI M ≻ 0 is accepted when ``λ_min(D^{-1/2} M D^{-1/2}) ≥ STRICT_TOL`` with
+    D = diag(M) (> 0 is necessary): a margin relative to M's own scale, so that it does
+    not depend on the units of the states.
 ``ROW_TOL``
     A row is accepted when ``(c_i + Kᵀ d_i)ᵀ X (c_i + Kᵀ d_i) ≤ 1 + ROW_TOL``; the same
     tolerance applies to ``x_kᵀ X⁻¹ x_k ≤ 1`` and, relative to ‖X_{j−1}‖, to nesting.
@@ -45,7 +47,8 @@ class Certificate:
     Attributes
     ----------
     decrease_margin : float
-        λ_min of LMI (9) or (26) at the solution; must be ≥ STRICT_TOL.
+        λ_min of LMI (9) or (26) at the solution, scaled by its diagonal
+        (``λ_min(D^{-1/2} M D^{-1/2})``, D = diag(M)); must be ≥ STRICT_TOL.
     row_margin : float
         ``1 − max_i (c_i + Kᵀd_i)ᵀ X (c_i + Kᵀd_i)``; must be ≥ −ROW_TOL.
     shape_margin : float
@@ -53,7 +56,8 @@ class Certificate:
     inclusion_margin : float or None
         ``1 − x_kᵀ X⁻¹ x_k`` for the point of (33b), if any; must be ≥ −ROW_TOL.
     nesting_margin : float or None
-        ``λ_min(X_{j−1} − X_j) / ‖X_{j−1}‖`` for (42), if any; must be ≥ −ROW_TOL.
+        ``1 − λ_max(L⁻¹ X_j L⁻ᵀ)`` with X_{j−1} = L Lᵀ, for (42), if any; must be
+        ≥ −ROW_TOL (then E_j ⊆ E_{j−1} up to that relative tolerance in every direction).
     """
 
     decrease_margin: float
@@ -145,7 +149,7 @@ def certify(
         if R_half is None:
             raise ValueError("certify: Q_half and R_half go together")
         M = lmi.cost_decrease(system, Q_half, R_half, X, Y, alpha, tau)
-    decrease = float(np.linalg.eigvalsh(M).min())
+    decrease = _scaled_min_eigenvalue(M)
     shape = float(np.linalg.eigvalsh(X).min())
     rows = row_values(constraints, X, K)
     inclusion = None
@@ -153,8 +157,7 @@ def certify(
         inclusion = 1.0 - float(point @ np.linalg.solve(X, point)) if shape > 0 else -np.inf
     nest = None
     if X_outer is not None:
-        scale = max(float(np.linalg.norm(X_outer, 2)), 1e-300)
-        nest = float(np.linalg.eigvalsh(X_outer - X).min()) / scale
+        nest = _nesting_margin(X, X_outer)
     return Certificate(
         decrease_margin=decrease,
         row_margin=1.0 - float(rows.max()),
@@ -162,3 +165,22 @@ def certify(
         inclusion_margin=inclusion,
         nesting_margin=nest,
     )
+
+
+def _scaled_min_eigenvalue(M: FloatArray) -> float:
+    """``λ_min(D^{-1/2} M D^{-1/2})``, D = diag(M); the smallest diagonal entry if one is ≤ 0."""
+    d = np.diag(M)
+    if not np.all(d > 0.0):
+        return float(d.min())
+    s = 1.0 / np.sqrt(d)
+    return float(np.linalg.eigvalsh(M * s[:, None] * s[None, :]).min())
+
+
+def _nesting_margin(X: FloatArray, X_outer: FloatArray) -> float:
+    """``1 − λ_max(L⁻¹ X L⁻ᵀ)``, X_outer = L Lᵀ; −inf if X_outer is not positive definite."""
+    try:
+        L = np.linalg.cholesky(0.5 * (X_outer + X_outer.T))
+    except np.linalg.LinAlgError:
+        return -np.inf
+    Z = np.linalg.solve(L, np.linalg.solve(L, X).T)
+    return 1.0 - float(np.linalg.eigvalsh(0.5 * (Z + Z.T)).max())

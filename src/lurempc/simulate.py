@@ -55,7 +55,9 @@ class Trajectory:
     step_info : tuple of mapping
         The ``info`` of each returned law (solver statistics, index, fallback...).
     max_constraint : float or None
-        max over the run and over the rows of c_iᵀx + d_iᵀu (≤ 1 means feasible).
+        max over the output points and over the rows of c_iᵀx + d_iᵀu (≤ 1 means
+        feasible). The output points are the integrator's steps (pass ``max_step`` to
+        simulate for a finer grid); between them the value is not sampled.
     """
 
     t: FloatArray

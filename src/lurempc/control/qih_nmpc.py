@@ -27,8 +27,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_matrix, as_symmetric, frozen, positive_scalar
+from ..certify import certify
 from ..constraints import Constraints
 from ..errors import InfeasibleError, SolverError
+from ..lmi import symmetric_sqrt
 from ..system import LureSystem
 from . import _qih_ocp as ocp_
 from .base import ControlLaw, as_state
@@ -92,9 +94,12 @@ class QIHNMPC:
     Q, R : array_like, shapes (n, n), (m, m)
         Stage cost xᵀQx + uᵀRu, Q ⪰ 0, R ≻ 0 (the weights of Theorem 2's design).
     terminal : FeedbackDesign
-        Theorem 2's result (anything with ``P``, ``alpha`` and optionally ``K``): terminal
+        Theorem 2's result (anything with ``P``, ``alpha``, ``K`` and ``tau``): terminal
         penalty xᵀPx and constraint xᵀPx ≤ α. ``K`` (u = K x) extends the shifted plan
-        that warm-starts the next solve.
+        that warm-starts the next solve. It is verified for *this* system, constraints,
+        Q and R (LMIs (26)–(27) at X = αP⁻¹, :func:`~lurempc.certify.certify`), since
+        Lemma 2 (iii) needs exactly these; a terminal designed for other data raises
+        :class:`~lurempc.errors.VerificationError`.
     horizon : float
         Prediction horizon T_p, seconds; an integer multiple N of ``sample_time``.
     sample_time : float
@@ -116,6 +121,9 @@ class QIHNMPC:
         accurate integration of the same input to ~1e-6 over T_p = 2 s).
     tolerance : float
         Optimality and feasibility tolerance of the solvers (default 1e-8).
+    check_terminal : bool
+        Verify the terminal ingredients (default). ``False`` accepts any P, α (no
+        stability guarantee then); useful to study the problem without (20).
     max_iterations : int
         Iteration limit of each solve (default 100).
 
@@ -166,6 +174,7 @@ class QIHNMPC:
         substeps: int = 4,
         tolerance: float = 1e-8,
         max_iterations: int = 100,
+        check_terminal: bool = True,
     ) -> None:
         ocp_.require_casadi()
         n, m = system.n, system.m
@@ -173,6 +182,8 @@ class QIHNMPC:
         Q_ = as_symmetric("Q", Q, n, definite="psd")
         R_ = as_symmetric("R", R, m, definite="pd")
         self.P, self.alpha, self.K = _terminal(terminal, n, m)
+        if check_terminal:
+            _verify_terminal(system, constraints, Q_, R_, terminal, self.P, self.alpha, self.K)
         self._sample_time = positive_scalar("sample_time", sample_time)
         self.horizon = positive_scalar("horizon", horizon)
         N = int(round(self.horizon / self._sample_time))
@@ -401,3 +412,16 @@ def _terminal(terminal: Any, n: int, m: int) -> tuple[FloatArray, float, FloatAr
     alpha = positive_scalar("terminal.alpha", terminal.alpha)
     K = getattr(terminal, "K", None)
     return P, alpha, None if K is None else frozen(as_matrix("terminal.K", K, (m, n)))
+
+
+def _verify_terminal(system: LureSystem, constraints: Constraints, Q: FloatArray, R: FloatArray, terminal: Any,
+                     P: FloatArray, alpha: float, K: FloatArray | None) -> None:
+    """Raise unless (26)–(27) hold for this plant, constraints and cost at X = αP⁻¹ (Theorem 2)."""
+    tau = getattr(terminal, "tau", None)
+    if K is None or tau is None:
+        raise TypeError("terminal needs K and tau to be verified (a FeedbackDesign from design_terminal_region); "
+                        "pass check_terminal=False to use a P and alpha without a certificate")
+    X = alpha * np.linalg.inv(P)
+    cert = certify(system, constraints, 0.5 * (X + X.T), K, alpha, positive_scalar("terminal.tau", tau),
+                   Q_half=symmetric_sqrt(Q), R_half=symmetric_sqrt(R))
+    cert.require("QIH-NMPC terminal ingredients (Theorem 2 for this system, constraints, Q and R)")

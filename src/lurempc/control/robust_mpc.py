@@ -87,9 +87,11 @@ class RobustMPC:
     the solve failed, was inaccurate or failed :func:`~lurempc.certify.certify`),
     ``frozen``, ``wall_time`` (the whole call, s), ``solver_time`` (Clarabel's, s),
     ``iterations``, and ``level`` (x_kᵀ X_k⁻¹ x_k of the applied ellipsoid). For a
-    plant inside the sector the level is ≤ 1 (invariance); a level > 1 after a
-    fallback means the kept law is no longer certified at x_k. u = K x is the paper's
-    sign. Every applied (X_k, K_k, α_k) has passed ``certify(..., point=x_k)``.
+    plant inside the sector the level is ≤ 1 (invariance); ``certified`` is False when
+    it exceeds 1 + ROW_TOL, i.e. a kept law is no longer certified at x_k (possible
+    only if the plant leaves the sector). u = K x is the paper's sign. Every newly
+    solved (X_k, K_k, α_k) has passed ``certify(..., point=x_k)`` before it is applied;
+    a fallback or a frozen step re-applies the last such solution (Theorem 3 (i)).
 
     Raises
     ------
@@ -244,10 +246,11 @@ class RobustMPC:
 
     def _issue(self, xk: FloatArray, t0: float, *, status: str, fallback: bool,
                solver_time: float, iterations: int) -> ControlLaw:
+        level = self._level(xk)
         info = {
             "alpha": self._alpha, "status": status, "fallback": fallback, "frozen": self._frozen,
-            "solver_time": solver_time, "iterations": iterations, "level": self._level(xk),
-            "wall_time": time.perf_counter() - t0,
+            "solver_time": solver_time, "iterations": iterations, "level": level,
+            "certified": bool(level <= 1.0 + ROW_TOL), "wall_time": time.perf_counter() - t0,
         }
         return ControlLaw(gain=self._K, info=info)
 

@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 import time
 import warnings
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
+import scipy.linalg as sla
 from scipy.optimize import minimize_scalar
 
 from .._validation import FloatArray, positive_scalar
-from ..certify import certify
+from ..certify import SOLVE_MARGIN, Certificate, certify, row_values
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
 from ..errors import InfeasibleError, SolverError, VerificationError
@@ -28,6 +29,10 @@ TAU_GRID_POINTS = 9
 TAU_XATOL = 1e-3  # in log10(τ)
 
 
+ROW_SAFETY = 1.0 - SOLVE_MARGIN
+"""Rows above this after a solve are restored exactly by the homogeneity of (9)/(26)."""
+
+
 def max_volume_design(
     system: LureSystem,
     constraints: Constraints,
@@ -39,23 +44,114 @@ def max_volume_design(
     alpha_max: float | None = None,
     solver_options: dict[str, Any] | None = None,
 ) -> FeedbackDesign:
-    """Solve (16) or (31) for a fixed τ, verify, and return the design."""
+    """Solve (16) or (31) for a fixed τ, verify, and return the design.
+
+    The SDP is solved twice: first in coordinates scaled by the constraint rows and a
+    balancing of A (:func:`_initial_scaling`), then in the coordinates x = T x̃ with T the Cholesky factor
+    of the first solution, where X̃ ≈ I is well conditioned whatever the units of the
+    states. Each solution is mapped back, its rows are restored if the solver's error
+    left them above 1 − SOLVE_MARGIN (:func:`_restore_rows`), and it is verified in the
+    original coordinates; the verified one of larger volume is returned.
+    """
     t0 = time.perf_counter()
-    lp = sdp.build_problem(
-        system, constraints, tau=tau, objective="max_volume",
-        Q_half=Q_half, R_half=R_half, alpha_max=alpha_max,
-    )
-    info = sdp.solve(lp, what=f"{theorem} (tau={tau:g})", solver_options=solver_options)
-    X, K, alpha = sdp.values(lp)
-    cert = certify(system, constraints, X, K, alpha, tau, Q_half=Q_half, R_half=R_half)
-    cert.require(f"{theorem} (tau={tau:g})")
-    P = alpha * np.linalg.inv(X)
-    P = 0.5 * (P + P.T)
+    what = f"{theorem} (tau={tau:g})"
+
+    def attempt(T: FloatArray) -> _Candidate:
+        X, K, alpha, info = _solve_in(system, constraints, T, tau=tau, Q_half=Q_half, R_half=R_half,
+                                      alpha_max=alpha_max, solver_options=solver_options, what=what)
+        X, alpha = _restore_rows(constraints, X, K, alpha)
+        P = _symmetric(alpha * np.linalg.inv(X))
+        X = _symmetric(alpha * np.linalg.inv(P))  # verify exactly the numbers returned
+        cert = certify(system, constraints, X, K, alpha, tau, Q_half=Q_half, R_half=R_half)
+        return _Candidate(X, K, alpha, P, cert, info.status)
+
+    first: _Candidate | None = None
+    failure: SolverError | None = None
+    for T0 in (_initial_scaling(system, constraints), np.eye(system.n)):
+        try:
+            first = attempt(T0)
+            break
+        except SolverError as exc:  # InfeasibleError propagates: the change of variables is exact
+            failure = exc
+    if first is None:
+        raise failure  # type: ignore[misc]
+    try:
+        second: _Candidate | None = attempt(np.linalg.cholesky(first.X))
+    except (SolverError, InfeasibleError, np.linalg.LinAlgError):
+        second = None
+    verified = [c for c in (first, second) if c is not None and c.certificate.ok]
+    if not verified:
+        first.certificate.require(what)
+    best = max(verified, key=lambda c: float(np.linalg.slogdet(c.X)[1]))
     return FeedbackDesign(
-        K=K, P=P, alpha=alpha, X=X, tau=float(tau), ellipsoid=Ellipsoid(P, alpha),
-        certificate=cert, theorem=theorem, log_det=float(np.linalg.slogdet(X)[1]),
-        status=info.status, solve_time=time.perf_counter() - t0,
+        K=best.K, P=best.P, alpha=best.alpha, X=best.X, tau=float(tau), ellipsoid=Ellipsoid(best.P, best.alpha),
+        certificate=best.certificate, theorem=theorem, log_det=float(np.linalg.slogdet(best.X)[1]),
+        status=best.status, solve_time=time.perf_counter() - t0,
     )
+
+
+class _Candidate(NamedTuple):
+    X: FloatArray
+    K: FloatArray
+    alpha: float
+    P: FloatArray
+    certificate: Certificate
+    status: str
+
+
+def _symmetric(M: FloatArray) -> FloatArray:
+    return 0.5 * (M + M.T)
+
+
+def _initial_scaling(system: LureSystem, constraints: Constraints) -> FloatArray:
+    """A diagonal T that undoes a change of units of the states, for the first solve.
+
+    A constrained state j gets T_jj = 1 / max_i |c_ij| (its bound); the others get the
+    diagonal balancing scale of A (SciPy's ``matrix_balance``), expressed relative to
+    the constrained states' (geometric mean of the ratios). Without constrained states
+    the balancing scales alone are used.
+    """
+    _, (balance, _) = sla.matrix_balance(system.A, permute=False, separate=True)
+    w = np.abs(constraints.C).max(axis=0)
+    bounded = w > 0.0
+    if not np.any(bounded):
+        return np.diag(balance)
+    bound_scale = 1.0 / w[bounded]
+    ratio = float(np.exp(np.mean(np.log(bound_scale / balance[bounded]))))
+    return np.diag(np.where(bounded, 1.0 / np.where(bounded, w, 1.0), balance * ratio))
+
+
+def _solve_in(system: LureSystem, constraints: Constraints, T: FloatArray, *, tau: float,
+              Q_half: FloatArray | None, R_half: FloatArray | None, alpha_max: float | None,
+              solver_options: dict[str, Any] | None, what: str) -> tuple[FloatArray, FloatArray, float, Any]:
+    """Solve in the coordinates x = T x̃ and map (X, K, α) back: X = T X̃ Tᵀ, K = K̃ T⁻¹.
+
+    The change of variables is exact: the transformed plant is (T⁻¹AT, T⁻¹B, T⁻¹G, HT),
+    the rows c_iᵀT, and Q's factor Tᵀ Q^{1/2} (any F with F Fᵀ = TᵀQT serves in (26)).
+    """
+    Ti = np.linalg.inv(T)
+    s = LureSystem(Ti @ system.A @ T, Ti @ system.B, Ti @ system.G, system.H @ T, system.beta)
+    c = Constraints(constraints.C @ T, constraints.D)
+    Qh = None if Q_half is None else T.T @ Q_half
+    lp = sdp.build_problem(s, c, tau=tau, objective="max_volume", Q_half=Qh, R_half=R_half, alpha_max=alpha_max)
+    info = sdp.solve(lp, what=what, solver_options=solver_options)
+    Xt, Kt, alpha = sdp.values(lp)
+    return _symmetric(T @ Xt @ T.T), Kt @ Ti, alpha, info
+
+
+def _restore_rows(constraints: Constraints, X: FloatArray, K: FloatArray, alpha: float
+                  ) -> tuple[FloatArray, float]:
+    """Scale (X, α) by θ ≤ 1 so that every row value is ≤ 1 − SOLVE_MARGIN.
+
+    (9) and (26) are homogeneous of degree 1 in (X, Y, α): with Y = K X, θ(X, Y, α)
+    keeps them (M ↦ θM), keeps K and P = αX⁻¹, and scales every row value by θ.
+    The ellipsoid shrinks by at most the solver's error on the rows.
+    """
+    worst = float(row_values(constraints, X, K).max())
+    if worst <= ROW_SAFETY:
+        return X, alpha
+    theta = ROW_SAFETY / worst
+    return theta * X, theta * alpha
 
 
 def search_tau(
@@ -79,7 +175,7 @@ def search_tau(
         if log_tau not in cache:
             try:
                 cache[log_tau] = design_at(10.0**log_tau)
-            except (InfeasibleError, SolverError, VerificationError):
+            except (InfeasibleError, SolverError, VerificationError, np.linalg.LinAlgError, ValueError):
                 cache[log_tau] = None
         d = cache[log_tau]
         return -np.inf if d is None else d.log_det

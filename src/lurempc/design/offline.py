@@ -45,8 +45,9 @@ __all__ = ["LookupTable", "design_offline_table", "bisect_index", "BOUNDARY_RTOL
 BOUNDARY_RTOL = 1e-9
 """Relative tolerance of the membership test of the look-up: x counts as in E_j when
 ``xᵀP_jx ≤ α_j (1 + BOUNDARY_RTOL)``. It makes a state located on the boundary of
-E_{j+1} by an event detector (to ~1e-12) count as inside, so the switch happens; the
-constraint rows hold with a back-off of ``SOLVE_MARGIN`` = 1e-7 ≫ 1e-9 there."""
+E_{j+1} by an event detector (to ~1e-12) count as inside, so the switch happens. The
+rows are solved with a back-off of ``SOLVE_MARGIN`` = 1e-7 ≫ 1e-9 but verified only to
+``ROW_TOL`` (≤ 1 + 1e-9), so a state that much outside E_j keeps every row ≤ 1 + 2e-9."""
 
 FIRST_POINT_FRACTION = 0.999
 """Default x_1 = FIRST_POINT_FRACTION × (the boundary point of E_0 along ``direction``).
