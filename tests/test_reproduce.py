@@ -73,3 +73,13 @@ def test_report_embeds_figures_and_table(result_dir):
     assert "| controller |" in text
     for name in FILES[:6]:
         assert f"]({name})" in text
+
+
+def test_cli_reports_errors_without_traceback(tmp_path, capsys):
+    afile = tmp_path / "a-file"
+    afile.write_text("x")
+    assert main(["reproduce", "--out", str(afile)]) == 1
+    assert "not a folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["reproduce", "--a43", "nan"])
+    assert "finite" in capsys.readouterr().err

@@ -148,3 +148,23 @@ def test_diverging_state_reports_time():
     with pytest.raises(lm.SimulationError, match="t="):
         # x' = x^3 escapes in finite time t = 1 / (2 x0^2) = 0.5
         simulate(s, lm.LinearFeedback([[0.0]]), [1.0], 2.0, nonlinearity=lambda z: z**3)
+
+
+def test_nan_from_the_nonlinearity_is_reported_not_retried():
+    s = lm.LureSystem([[-1.0]], [[1.0]], [[1.0]], [[1.0]], beta=1.0)
+    with pytest.raises(lm.SimulationError, match="not finite"):
+        simulate(s, lm.LinearFeedback([[0.0]]), [1.0], 1.0, nonlinearity=lambda z: np.where(z < 0.5, np.nan, 0 * z))
+    with pytest.raises(lm.SimulationError, match="t=0"):
+        simulate(s, lm.LinearFeedback([[0.0]]), [1.0], 1.0, nonlinearity=lambda z: np.nan * z)
+
+
+def test_wrong_objects_and_integrator_options():
+    s = lm.LureSystem([[-1.0]], [[1.0]], [[0.0]], [[1.0]], beta=1.0)
+    c = lm.Constraints.box(1, 1, x_max=2.0, u_max=1.0)
+    design = lm.design_linear_feedback(s, c)
+    with pytest.raises(lm.ArgumentTypeError, match=r"design.controller\(\)"):
+        simulate(s, design, [1.0], 1.0, nonlinearity=lambda z: z)
+    lin = design.controller()
+    for kwargs in ({"rtol": -1.0}, {"atol": 0.0}, {"max_step": 0.0}, {"method": "Euler"}):
+        with pytest.raises(lm.ArgumentError):
+            simulate(s, lin, [1.0], 1.0, nonlinearity=lambda z: z, **kwargs)

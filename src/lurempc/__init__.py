@@ -20,6 +20,8 @@ from .design import (
 )
 from .ellipsoid import Ellipsoid
 from .errors import (
+    ArgumentError,
+    ArgumentTypeError,
     DimensionError,
     InfeasibleError,
     LurempcError,
@@ -72,6 +74,8 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0"
 
 __all__ = [
+    "ArgumentError",
+    "ArgumentTypeError",
     "Certificate",
     "DeadZone",
     "LowerEdge",

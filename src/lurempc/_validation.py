@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import DimensionError
+from .errors import ArgumentError, DimensionError
 
 FloatArray = NDArray[np.float64]
 
@@ -19,7 +19,7 @@ def as_float_array(name: str, value: ArrayLike) -> FloatArray:
     except (TypeError, ValueError) as exc:
         raise DimensionError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must have finite entries (no NaN or inf); got {arr!r}")
+        raise ArgumentError(f"{name} must have finite entries (no NaN or inf); got {arr!r}")
     return arr
 
 
@@ -48,13 +48,13 @@ def as_symmetric(name: str, value: ArrayLike, size: int, *, definite: str) -> Fl
     arr = as_matrix(name, value, (size, size))
     scale = max(1.0, float(np.abs(arr).max()))
     if not np.allclose(arr, arr.T, atol=1e-10 * scale, rtol=0.0):
-        raise ValueError(f"{name} must be symmetric")
+        raise ArgumentError(f"{name} must be symmetric")
     arr = 0.5 * (arr + arr.T)
     lam = float(np.linalg.eigvalsh(arr).min())
     if definite == "pd" and lam <= 0.0:
-        raise ValueError(f"{name} must be positive definite; its smallest eigenvalue is {lam:.3g}")
+        raise ArgumentError(f"{name} must be positive definite; its smallest eigenvalue is {lam:.3g}")
     if definite == "psd" and lam < -1e-12 * scale:
-        raise ValueError(f"{name} must be positive semidefinite; its smallest eigenvalue is {lam:.3g}")
+        raise ArgumentError(f"{name} must be positive semidefinite; its smallest eigenvalue is {lam:.3g}")
     return arr
 
 
@@ -63,9 +63,9 @@ def positive_scalar(name: str, value: Any) -> float:
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from exc
+        raise ArgumentError(f"{name} must be a positive number, got {value!r}") from exc
     if not np.isfinite(v) or v <= 0.0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        raise ArgumentError(f"{name} must be a finite number > 0, got {value!r}")
     return v
 
 

@@ -30,7 +30,7 @@ import numpy as np
 from . import lmi
 from ._validation import FloatArray
 from .constraints import Constraints
-from .errors import VerificationError
+from .errors import ArgumentError, VerificationError
 from .system import LureSystem
 
 __all__ = ["Certificate", "certify", "SOLVE_MARGIN", "STRICT_TOL", "ROW_TOL"]
@@ -147,7 +147,7 @@ def certify(
         M = lmi.sector_decrease(system, X, Y, alpha, tau)
     else:
         if R_half is None:
-            raise ValueError("certify: Q_half and R_half go together")
+            raise ArgumentError("certify: Q_half and R_half go together")
         M = lmi.cost_decrease(system, Q_half, R_half, X, Y, alpha, tau)
     decrease = _scaled_min_eigenvalue(M)
     shape = float(np.linalg.eigvalsh(X).min())

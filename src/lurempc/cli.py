@@ -3,15 +3,27 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
+from .errors import LurempcError
 
 __all__ = ["main"]
 
 FORMATS = ("png", "svg", "pdf")
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -33,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
                      help="output folder (default: ./lurempc-results)")
     rep.add_argument("--quick", action="store_true",
                      help="a CI-sized run: shorter horizon, fewer ellipsoids and robustness cases")
-    rep.add_argument("--a43", type=float, default=-16.7,
+    rep.add_argument("--a43", type=_finite_float, default=-16.7,
                      help="the entry A[3,2] of the arm (default -16.7 as printed; -16.17 splits -3.33 sin x3 exactly)")
     rep.add_argument("--format", choices=FORMATS, default="png", help="figure format (default png)")
     return parser
@@ -45,7 +57,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "reproduce":
         from .reproduce import ReproduceSettings, run_cli
 
-        return run_cli(ReproduceSettings(out=args.out, quick=args.quick, a43=args.a43, fmt=args.format))
+        if args.out.exists() and not args.out.is_dir():
+            print(f"lurempc: error: --out {args.out} exists and is not a folder", file=sys.stderr)
+            return 1
+        try:
+            return run_cli(ReproduceSettings(out=args.out, quick=args.quick, a43=args.a43, fmt=args.format))
+        except (LurempcError, OSError) as exc:
+            print(f"lurempc: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            return 1
     return 2  # pragma: no cover - argparse enforces a command
 
 

@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_float_array, as_matrix, as_vector, frozen
-from .errors import DimensionError
+from .errors import ArgumentError, DimensionError
 
 __all__ = ["Constraints"]
 
@@ -80,6 +80,9 @@ class Constraints:
         >>> c.r
         6
         """
+        for name, size in (("n", n), ("m", m)):
+            if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 1:
+                raise ArgumentError(f"Constraints.box: {name} must be a positive integer, got {size!r}")
         rows_c: list[FloatArray] = []
         rows_d: list[FloatArray] = []
         for name, bounds, size, is_state in (("x_max", x_max, n, True), ("u_max", u_max, m, False)):
@@ -94,7 +97,7 @@ class Constraints:
                     rows_c.append(c)
                     rows_d.append(d)
         if not rows_c:
-            raise ValueError("Constraints.box needs at least one finite bound")
+            raise ArgumentError("Constraints.box needs at least one finite bound")
         return cls(np.array(rows_c), np.array(rows_d))
 
     @classmethod
@@ -114,7 +117,7 @@ class Constraints:
         b_ = as_vector("b", b, F_.shape[0])
         if np.any(b_ <= 0.0):
             bad = np.flatnonzero(b_ <= 0.0).tolist()
-            raise ValueError(
+            raise ArgumentError(
                 f"b must be > 0 in every row (the origin must be interior); rows {bad} are not"
             )
         return cls(F_ / b_[:, None], E_ / b_[:, None])
@@ -158,6 +161,11 @@ class Constraints:
         """Row values ``c_iᵀ x + d_iᵀ u``; x (..., n), u (..., m) → (..., r). Feasible iff ≤ 1."""
         x_ = as_float_array("x", x)
         u_ = as_float_array("u", u)
+        if x_.shape[-1:] != (self.n,) or u_.shape[-1:] != (self.m,) or x_.shape[:-1] != u_.shape[:-1]:
+            raise DimensionError(
+                f"x must have shape (..., {self.n}) and u (..., {self.m}) with the same leading shape; "
+                f"got {x_.shape} and {u_.shape}"
+            )
         return x_ @ self.C.T + u_ @ self.D.T
 
     def max_value(self, x: ArrayLike, u: ArrayLike) -> float:
@@ -183,11 +191,19 @@ def _expand_bounds(name: str, bounds: object, size: int) -> list[float | None]:
         raise DimensionError(f"{name} must be a scalar or have {size} entries, got {arr.size}")
     out: list[float | None] = []
     for j, b in enumerate(arr):
-        if b is None or (np.isscalar(b) and np.isinf(float(b)) and float(b) > 0):  # type: ignore[arg-type]
+        if b is None:
             out.append(None)
             continue
-        v = float(as_float_array(f"{name}[{j}]", b))
+        try:
+            v = float(b)  # type: ignore[arg-type]
+        except (TypeError, ValueError) as exc:
+            raise ArgumentError(f"{name}[{j}] must be a positive number or None, got {b!r}") from exc
+        if v == np.inf:
+            out.append(None)
+            continue
+        if not np.isfinite(v):
+            raise ArgumentError(f"{name}[{j}] must be a positive number, None or inf, got {b!r}")
         if v <= 0.0:
-            raise ValueError(f"{name}[{j}] must be > 0 (or None for no bound), got {v}")
+            raise ArgumentError(f"{name}[{j}] must be > 0 (or None for no bound), got {v}")
         out.append(v)
     return out

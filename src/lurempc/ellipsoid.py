@@ -10,7 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_float_array, as_symmetric, as_vector, frozen, positive_scalar
-from .errors import DimensionError
+from .errors import ArgumentError, DimensionError
 
 __all__ = ["Ellipsoid"]
 
@@ -75,7 +75,7 @@ class Ellipsoid:
         d = as_vector("direction", direction, self.n)
         q = float(d @ self.P @ d)
         if q <= 0.0:
-            raise ValueError("direction must be nonzero")
+            raise ArgumentError("direction must be nonzero")
         return d * np.sqrt(self.alpha / q)
 
     def support(self, c: ArrayLike) -> float:
@@ -90,13 +90,24 @@ class Ellipsoid:
         -------
         ndarray, shape (n_points, 2)
         """
+        self._check_plane(i, j, n_points)
         M = self.P[np.ix_([i, j], [i, j])] / self.alpha  # {y : yᵀ M y ≤ 1}
         return _ellipse_points(np.linalg.inv(M), n_points)
 
     def projection_points(self, i: int, j: int, n_points: int = 200) -> FloatArray:
         """Boundary of the projection of E onto coordinates (i, j), shape (n_points, 2)."""
+        self._check_plane(i, j, n_points)
         Xp = self.shape_matrix[np.ix_([i, j], [i, j])]
         return _ellipse_points(Xp, n_points)
+
+    def _check_plane(self, i: int, j: int, n_points: int) -> None:
+        for name, k in (("i", i), ("j", j)):
+            if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < self.n:
+                raise ArgumentError(f"{name} must be a state index in 0..{self.n - 1}, got {k!r}")
+        if i == j:
+            raise ArgumentError(f"i and j must be different coordinates, got i = j = {i}")
+        if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer) or n_points < 3:
+            raise ArgumentError(f"n_points must be an integer >= 3, got {n_points!r}")
 
     def __repr__(self) -> str:
         return f"Ellipsoid(n={self.n}, alpha={self.alpha:.4g}, volume={self.volume():.4g})"

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 __all__ = [
     "LurempcError",
+    "ArgumentError",
+    "ArgumentTypeError",
     "DimensionError",
     "SectorError",
     "InfeasibleError",
@@ -25,11 +27,19 @@ class LurempcError(Exception):
     """Base class of every error raised by lurempc."""
 
 
-class DimensionError(LurempcError, ValueError):
+class ArgumentError(LurempcError, ValueError):
+    """An argument has an invalid value (non-finite, out of range, not definite...)."""
+
+
+class ArgumentTypeError(LurempcError, TypeError):
+    """An argument is of the wrong kind (e.g. a design where a controller is expected)."""
+
+
+class DimensionError(ArgumentError):
     """An array argument has the wrong shape; the message names it and the shape expected."""
 
 
-class SectorError(LurempcError, ValueError):
+class SectorError(ArgumentError):
     """A nonlinearity or a sector bound is not valid (e.g. β ≤ 0, or γ leaves its sector)."""
 
 
@@ -69,7 +79,7 @@ class VerificationError(LurempcError, RuntimeError):
         self.margins = dict(margins or {})
 
 
-class OutsideRegionError(LurempcError, ValueError):
+class OutsideRegionError(ArgumentError):
     """A state lies outside the region where a controller is certified."""
 
 
@@ -77,7 +87,7 @@ class SimulationError(LurempcError, RuntimeError):
     """The closed-loop integration failed (non-finite state, bad controller output)."""
 
 
-class TableFormatError(LurempcError, ValueError):
+class TableFormatError(ArgumentError):
     """A saved look-up table is malformed, of an unknown version, or fails re-verification."""
 
 

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .design.offline import BOUNDARY_RTOL
+from .errors import ArgumentError
 
 if TYPE_CHECKING:
     from .design.offline import LookupTable
@@ -68,7 +69,7 @@ def c_sources(
         The header file name in the source's ``#include``, default ``"<prefix>_table.h"``.
     """
     if not isinstance(prefix, str) or not _IDENT.match(prefix):
-        raise ValueError(
+        raise ArgumentError(
             f"prefix must be a C identifier (letters, digits, _; no leading digit), got {prefix!r}"
         )
     N, n, m = table.n_ellipsoids, table.system.n, table.system.m

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_float_array, as_symmetric, frozen, positive_scalar
-from .errors import DimensionError, SectorError
+from .errors import ArgumentError, ArgumentTypeError, DimensionError, SectorError
 from .system import LureSystem
 
 __all__ = [
@@ -42,7 +42,7 @@ SWITCH_TOL = 1e-9
 
 def _count(name: str, value: Any, minimum: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise ArgumentError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
 
@@ -162,7 +162,7 @@ class Saturation(SectorNonlinearity):
         b, lim = _params(("beta", "limit"), beta, limit)
         super().__init__(b)
         if np.any(lim <= 0.0):
-            raise ValueError(f"limit must be > 0 componentwise, got {lim}")
+            raise ArgumentError(f"limit must be > 0 componentwise, got {lim}")
         self.limit: FloatArray = frozen(lim)
 
     def __call__(self, z: ArrayLike) -> FloatArray:
@@ -194,7 +194,7 @@ class DeadZone(SectorNonlinearity):
         b, w = _params(("beta", "width"), beta, width)
         super().__init__(b)
         if np.any(w < 0.0):
-            raise ValueError(f"width must be >= 0 componentwise, got {w}")
+            raise ArgumentError(f"width must be >= 0 componentwise, got {w}")
         self.width: FloatArray = frozen(w)
 
     def __call__(self, z: ArrayLike) -> FloatArray:
@@ -306,10 +306,10 @@ class _Varying(SectorNonlinearity):
     static = False
 
     def __call__(self, z: ArrayLike) -> FloatArray:
-        raise TypeError(f"{type(self).__name__} depends on time or state: call evaluate(t, x, z)")
+        raise ArgumentTypeError(f"{type(self).__name__} depends on time or state: call evaluate(t, x, z)")
 
     def symbolic(self, z: Any) -> Any:
-        raise TypeError(
+        raise ArgumentTypeError(
             f"{type(self).__name__} depends on time or state and has no symbolic form; "
             "use a static member (static=True) as a prediction model"
         )
@@ -343,7 +343,7 @@ class Switching(_Varying):
         self.period = positive_scalar("period", period)
         starts = [start] * self.p if isinstance(start, str) else list(start)
         if len(starts) != self.p or any(s not in ("upper", "lower") for s in starts):
-            raise ValueError(f'start must be "upper", "lower" or a list of {self.p} of them, got {start!r}')
+            raise ArgumentError(f'start must be "upper", "lower" or a list of {self.p} of them, got {start!r}')
         self.start: tuple[str, ...] = tuple(starts)
         self._upper_first = np.array([s == "upper" for s in starts])
 
@@ -385,7 +385,7 @@ class WorstCase(_Varying):
 
     def __init__(self, system: LureSystem, P: ArrayLike) -> None:
         if not isinstance(system, LureSystem):
-            raise TypeError(f"system must be a LureSystem, got {type(system).__name__}")
+            raise ArgumentTypeError(f"system must be a LureSystem, got {type(system).__name__}")
         super().__init__(system.beta)
         self.P: FloatArray = frozen(as_symmetric("P", P, system.n, definite="pd"))
         self.G, self.H = system.G, system.H

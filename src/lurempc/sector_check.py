@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_float_array, frozen
-from .errors import DimensionError, SectorError
+from .errors import ArgumentError, ArgumentTypeError, DimensionError, SectorError
 from .nonlinearities import SectorNonlinearity, _count
 
 __all__ = ["SECTOR_TOL", "SectorCheck", "check_sector"]
@@ -119,7 +119,7 @@ def check_sector(
     """
     if beta is None:
         if not isinstance(gamma, SectorNonlinearity):
-            raise ValueError("pass beta, the sector [0, beta] to check gamma against")
+            raise ArgumentError("pass beta, the sector [0, beta] to check gamma against")
         beta = gamma.beta
     b = np.atleast_1d(as_float_array("beta", beta))
     if p is None:
@@ -131,10 +131,10 @@ def check_sector(
     if np.any(b <= 0.0):
         raise SectorError(f"beta must be > 0 componentwise (sector [0, beta z]), got {b}")
     if not callable(gamma) or (isinstance(gamma, SectorNonlinearity) and not gamma.static):
-        raise TypeError(f"gamma must be a function of z alone, got {gamma!r}")
+        raise ArgumentTypeError(f"gamma must be a function of z alone, got {gamma!r}")
     zr = as_float_array("z_range", z_range)
     if zr.shape != (2,) or not zr[0] < zr[1]:
-        raise ValueError(f"z_range must be (low, high) with low < high, got {z_range!r}")
+        raise ArgumentError(f"z_range must be (low, high) with low < high, got {z_range!r}")
     lo, hi = float(zr[0]), float(zr[1])
     grid = np.linspace(lo, hi, _count("n_points", n_points, 2))
     grid = np.union1d(grid, [0.0]) if lo < 0.0 < hi else grid

@@ -21,10 +21,13 @@ from scipy.integrate import solve_ivp
 from ._validation import FloatArray, as_float_array, as_symmetric, frozen, positive_scalar
 from .constraints import Constraints
 from .control.base import ControlLaw, Controller, sampling_instants
-from .errors import DimensionError, SimulationError
+from .errors import ArgumentError, ArgumentTypeError, DimensionError, SimulationError
 from .system import LureSystem
 
 __all__ = ["Trajectory", "simulate"]
+
+INTEGRATORS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+"""The methods of :func:`scipy.integrate.solve_ivp` that ``simulate`` accepts."""
 
 MAX_EVENTS_PER_SEGMENT = 1000
 """Guard against a controller that keeps switching at the same instant."""
@@ -105,7 +108,7 @@ class Trajectory:
 
 def _nonlinearity_evaluator(nonlinearity: Any, p: int) -> Callable[[float, FloatArray, FloatArray], FloatArray]:
     if not callable(nonlinearity) and not hasattr(nonlinearity, "evaluate"):
-        raise TypeError("nonlinearity must be callable gamma(z) or have evaluate(t, x, z)")
+        raise ArgumentTypeError("nonlinearity must be callable gamma(z) or have evaluate(t, x, z)")
     evaluate = getattr(nonlinearity, "evaluate", None)
     if evaluate is not None:
         return evaluate  # type: ignore[no-any-return]
@@ -179,6 +182,14 @@ def simulate(
         If the state becomes non-finite (the time is reported), the integrator fails,
         or the controller returns a law of the wrong shape.
     """
+    if not isinstance(system, LureSystem):
+        raise ArgumentTypeError(f"system must be a LureSystem, got {type(system).__name__}")
+    if not isinstance(controller, Controller):
+        hint = " (for a design, pass design.controller())" if hasattr(controller, "controller") else ""
+        raise ArgumentTypeError(
+            f"controller must implement the Controller protocol (sample_time, reset, law), "
+            f"got {type(controller).__name__}{hint}"
+        )
     n, m, p = system.n, system.m, system.p
     x_init = as_float_array("x0", x0).reshape(-1) if np.ndim(x0) <= 1 else None
     if x_init is None or x_init.shape != (n,):
@@ -188,10 +199,17 @@ def simulate(
     Rm = np.zeros((m, m)) if R is None else as_symmetric("R", R, m, definite="psd")
     if constraints is not None:
         constraints.check_dimensions(n, m)
+    positive_scalar("rtol", rtol)
+    positive_scalar("atol", atol)
+    positive_scalar("max_step", max_step if np.isfinite(max_step) else 1.0)
+    if method not in INTEGRATORS:
+        raise ArgumentError(f"method must be one of {INTEGRATORS}, got {method!r}")
     gamma = _nonlinearity_evaluator(nonlinearity, p)
     g0 = np.asarray(gamma(0.0, x_init, system.H @ x_init), dtype=float)
     if g0.shape != (p,):
         raise DimensionError(f"nonlinearity returned shape {g0.shape} for z of shape ({p},); expected ({p},)")
+    if not np.all(np.isfinite(g0)):
+        raise SimulationError(f"nonlinearity returned {g0} at t=0 for z={system.H @ x_init}: not finite")
     A, B, G, H = system.A, system.B, system.G, system.H
 
     def rhs(law: ControlLaw) -> Callable[[float, FloatArray], FloatArray]:
@@ -201,6 +219,11 @@ def simulate(
             x = y[:n]
             u = K @ x if K is not None else u_const
             dx = A @ x + G @ gamma(t, x, H @ x) + B @ u
+            if not np.all(np.isfinite(dx)):
+                raise SimulationError(
+                    f"the state derivative is not finite at t={t:.6g} s (x = {x}, gamma(Hx) = "
+                    f"{gamma(t, x, H @ x)}): the state diverged or the nonlinearity returned NaN/inf"
+                )
             return np.concatenate([dx, [x @ Qm @ x + u @ Rm @ u]])
 
         return f

@@ -113,8 +113,7 @@ class LureSystem:
         A_ = as_matrix("A", A, (None, None))
         G_ = as_matrix("G", G, (A_.shape[0], None))
         p = G_.shape[1]
-        lo = np.broadcast_to(as_float_array("beta_lo", beta_lo), (p,)).astype(float)
-        hi = np.broadcast_to(as_float_array("beta_hi", beta_hi), (p,)).astype(float)
+        lo, hi = (_sector_bound(name, value, p) for name, value in (("beta_lo", beta_lo), ("beta_hi", beta_hi)))
         if np.any(hi <= lo):
             raise SectorError(f"beta_hi must exceed beta_lo componentwise, got {lo} and {hi}")
         H_ = as_matrix("H", H, (p, A_.shape[0]))
@@ -141,3 +140,13 @@ class LureSystem:
 
     def __repr__(self) -> str:
         return f"LureSystem(n={self.n}, m={self.m}, p={self.p}, beta={self.beta.tolist()})"
+
+
+def _sector_bound(name: str, value: ArrayLike, p: int) -> FloatArray:
+    """A scalar or (p,) sector slope as a (p,) array."""
+    arr = np.atleast_1d(as_float_array(name, value)).astype(float)
+    if arr.shape == (1,):
+        return np.full(p, float(arr[0]))
+    if arr.shape != (p,):
+        raise DimensionError(f"{name} must be a scalar or a vector of length p={p}, got shape {arr.shape}")
+    return arr

@@ -41,7 +41,7 @@ import numpy as np
 from ._validation import as_matrix, as_vector
 from .constraints import Constraints
 from .design.offline import LookupTable
-from .errors import LurempcError, TableFormatError
+from .errors import ArgumentError, LurempcError, TableFormatError
 from .system import LureSystem
 
 __all__ = ["save_table", "load_table", "table_to_dict", "table_from_dict", "FORMAT", "VERSION"]
@@ -53,7 +53,7 @@ VERSION = 1
 def _num(x: Any) -> float:
     v = float(x)
     if not math.isfinite(v):
-        raise ValueError(f"cannot store the non-finite number {v}")
+        raise ArgumentError(f"cannot store the non-finite number {v}")
     return v
 
 
@@ -101,7 +101,7 @@ def save_table(table: LookupTable, path: str | PathLike[str]) -> Path:
 
 
 def _reject_constant(name: str) -> float:
-    raise ValueError(f"invalid number {name} (NaN and infinities are not allowed)")
+    raise ArgumentError(f"invalid number {name} (NaN and infinities are not allowed)")
 
 
 def _get(doc: dict[str, Any], key: str, where: str = "the table", *, numeric: bool = True) -> Any:

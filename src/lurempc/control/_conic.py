@@ -50,6 +50,7 @@ from .. import lmi
 from .._validation import FloatArray
 from ..certify import SOLVE_MARGIN
 from ..constraints import Constraints
+from ..errors import ArgumentError
 from ..system import LureSystem
 
 __all__ = ["ConicSolution", "Problem33", "svec", "smat", "congruence_matrix"]
@@ -294,7 +295,7 @@ class Problem33:
         s = clarabel.DefaultSettings()
         for key, value in {**DEFAULT_SETTINGS, **self._settings, **_FORCED_SETTINGS}.items():
             if not hasattr(s, key):
-                raise ValueError(f"unknown Clarabel setting {key!r} in solver_options")
+                raise ArgumentError(f"unknown Clarabel setting {key!r} in solver_options")
             setattr(s, key, value)
         return s
 

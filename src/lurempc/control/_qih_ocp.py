@@ -26,7 +26,7 @@ import numpy as np
 
 from .._validation import FloatArray
 from ..constraints import Constraints
-from ..errors import MissingDependencyError, SectorError
+from ..errors import ArgumentError, MissingDependencyError, SectorError
 from ..system import LureSystem
 
 ca: Any = None  # the casadi module, imported on first use by require_casadi()
@@ -113,9 +113,9 @@ def _as_column(expr: Any, p: int) -> Any:
         expr = ca.vertcat(*[ca.SX(e) if not isinstance(e, ca.SX) else e for e in expr.reshape(-1)])
     expr = ca.SX(expr) if not isinstance(expr, ca.SX) else expr
     if expr.numel() == 1 and p > 1:
-        raise ValueError(f"γ returned a scalar for z of length {p}")
+        raise ArgumentError(f"γ returned a scalar for z of length {p}")
     if expr.numel() != p:
-        raise ValueError(f"γ returned {expr.numel()} values for z of length {p}")
+        raise ArgumentError(f"γ returned {expr.numel()} values for z of length {p}")
     return ca.reshape(expr, p, 1)
 
 

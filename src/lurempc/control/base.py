@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, frozen, positive_scalar
-from ..errors import DimensionError
+from ..errors import ArgumentError, DimensionError
 
 __all__ = ["ControlLaw", "Controller", "SampleTime", "sampling_instants"]
 
@@ -55,7 +55,7 @@ class ControlLaw:
 
     def __post_init__(self) -> None:
         if (self.gain is None) == (self.input is None):
-            raise ValueError("ControlLaw needs exactly one of gain= (u = K x) or input= (constant u)")
+            raise ArgumentError("ControlLaw needs exactly one of gain= (u = K x) or input= (constant u)")
         if self.gain is not None:
             g = as_float_array("gain", self.gain)
             if g.ndim != 2:
@@ -121,7 +121,7 @@ def sampling_instants(sample_time: SampleTime, t_final: float) -> FloatArray:
         return np.arange(max(k, 1)) * T
     inst = as_float_array("sample_time", sample_time).reshape(-1)
     if inst.size == 0 or inst[0] != 0.0 or np.any(np.diff(inst) <= 0.0):
-        raise ValueError("sample_time as a sequence must be increasing and start at 0.0")
+        raise ArgumentError("sample_time as a sequence must be increasing and start at 0.0")
     return inst[inst < t_final]
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from .._validation import FloatArray
 from ..design.offline import LookupTable, bisect_index
-from ..errors import OutsideRegionError
+from ..errors import ArgumentTypeError, OutsideRegionError
 from .base import ControlLaw, SampleTime, as_state, sampling_instants
 
 __all__ = ["OfflineMPC"]
@@ -69,7 +69,7 @@ class OfflineMPC:
 
     def __init__(self, table: LookupTable, *, sample_time: SampleTime = None) -> None:
         if not isinstance(table, LookupTable):
-            raise TypeError(
+            raise ArgumentTypeError(
                 f"table must be a LookupTable (from design_offline_table or LookupTable.load), "
                 f"got {type(table).__name__}"
             )

@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 from .._validation import FloatArray, as_matrix, as_symmetric, frozen, positive_scalar
 from ..certify import certify
 from ..constraints import Constraints
-from ..errors import InfeasibleError, SolverError
+from ..errors import ArgumentError, ArgumentTypeError, InfeasibleError, SolverError
 from ..lmi import symmetric_sqrt
 from ..system import LureSystem
 from . import _qih_ocp as ocp_
@@ -188,17 +188,17 @@ class QIHNMPC:
         self.horizon = positive_scalar("horizon", horizon)
         N = int(round(self.horizon / self._sample_time))
         if N < 1 or abs(N * self._sample_time - self.horizon) > GRID_TOL * self.horizon:
-            raise ValueError(
+            raise ArgumentError(
                 f"horizon={horizon} must be an integer multiple (>= 1) of sample_time={sample_time}: "
                 f"the prediction grid is the sampling grid; use e.g. horizon={max(N, 1) * self._sample_time:g}"
             )
         if solver not in ("auto", "sqp", "ipopt"):
-            raise ValueError(f"solver must be 'auto', 'sqp' or 'ipopt', got {solver!r}")
+            raise ArgumentError(f"solver must be 'auto', 'sqp' or 'ipopt', got {solver!r}")
         self.solver: SolverChoice = solver
         if not isinstance(substeps, int | np.integer) or substeps < 1:
-            raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
+            raise ArgumentError(f"substeps must be an integer >= 1, got {substeps!r}")
         if not isinstance(max_iterations, int | np.integer) or max_iterations < 1:
-            raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+            raise ArgumentError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
         tol = positive_scalar("tolerance", tolerance)
         gamma = ocp_.symbolic_model(nonlinearity, system.beta)
         self._ocp = ocp_.ShootingOCP(system, gamma, constraints, Q_, R_, self.P, self.alpha,
@@ -315,7 +315,8 @@ class QIHNMPC:
             ∫ xᵀQx + uᵀRu over each interval.
         """
         lay = self._ocp.layout
-        u_ = as_matrix("u", np.reshape(np.asarray(u, dtype=float), (-1, lay.m)), (None, lay.m))
+        u_arr = np.asarray(u, dtype=float)
+        u_ = as_matrix("u", u_arr.reshape(-1, 1) if u_arr.ndim == 1 and lay.m == 1 else u_arr, (None, lay.m))
         return self._ocp.rollout(as_state("x0", x0, lay.n), u_)
 
     def _initial_guess(self, x: FloatArray) -> FloatArray:
@@ -404,7 +405,7 @@ class QIHNMPC:
 def _terminal(terminal: Any, n: int, m: int) -> tuple[FloatArray, float, FloatArray | None]:
     """(P, α, K) of Theorem 2's design (K may be absent)."""
     if not (hasattr(terminal, "P") and hasattr(terminal, "alpha")):
-        raise TypeError(
+        raise ArgumentTypeError(
             "terminal must be a FeedbackDesign from design_terminal_region (or an object with P, "
             f"alpha and optionally K), got {type(terminal).__name__}"
         )
@@ -419,8 +420,9 @@ def _verify_terminal(system: LureSystem, constraints: Constraints, Q: FloatArray
     """Raise unless (26)–(27) hold for this plant, constraints and cost at X = αP⁻¹ (Theorem 2)."""
     tau = getattr(terminal, "tau", None)
     if K is None or tau is None:
-        raise TypeError("terminal needs K and tau to be verified (a FeedbackDesign from design_terminal_region); "
-                        "pass check_terminal=False to use a P and alpha without a certificate")
+        raise ArgumentTypeError(
+            "terminal needs K and tau to be verified (a FeedbackDesign from design_terminal_region); "
+            "pass check_terminal=False to use a P and alpha without a certificate")
     X = alpha * np.linalg.inv(P)
     cert = certify(system, constraints, 0.5 * (X + X.T), K, alpha, positive_scalar("terminal.tau", tau),
                    Q_half=symmetric_sqrt(Q), R_half=symmetric_sqrt(R))

@@ -38,7 +38,7 @@ from .._validation import FloatArray, as_symmetric, positive_scalar
 from ..certify import ROW_TOL, SOLVE_MARGIN, Certificate, certify
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
-from ..errors import OutsideRegionError, SolverError, VerificationError
+from ..errors import ArgumentError, OutsideRegionError, SolverError, VerificationError
 from ..system import LureSystem
 from ._conic import ConicSolution, Problem33
 from .base import ControlLaw, SampleTime, as_state, sampling_instants
@@ -137,8 +137,9 @@ class RobustMPC:
         self.R = as_symmetric("R", R, system.m, definite="pd")
         self.tau = positive_scalar("tau", tau)
         self._sample_time = _check_sample_time(sample_time)
-        if alpha_floor is not None and not (np.isfinite(alpha_floor) and alpha_floor >= 0.0):
-            raise ValueError(f"alpha_floor must be a finite number >= 0 (or None), got {alpha_floor!r}")
+        if alpha_floor is not None and not (isinstance(alpha_floor, int | float | np.floating)
+                                            and np.isfinite(alpha_floor) and alpha_floor >= 0.0):
+            raise ArgumentError(f"alpha_floor must be a finite number >= 0 (or None), got {alpha_floor!r}")
         self.alpha_floor = None if alpha_floor is None else float(alpha_floor)
         self._Qh, self._Rh = lmi.symmetric_sqrt(self.Q), lmi.symmetric_sqrt(self.R)
         self._problem = Problem33(system, constraints, tau=self.tau, Q_half=self._Qh,
@@ -281,7 +282,7 @@ class RobustMPC:
 
 def _check_sample_time(sample_time: Any) -> float | tuple[float, ...]:
     if sample_time is None:
-        raise ValueError("RobustMPC needs sample_time: a period > 0 or the sampling instants")
+        raise ArgumentError("RobustMPC needs sample_time: a period > 0 or the sampling instants")
     if np.isscalar(sample_time):
         return positive_scalar("sample_time", sample_time)
     inst = sampling_instants(sample_time, np.inf)

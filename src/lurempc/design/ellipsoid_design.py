@@ -15,12 +15,12 @@ from .._validation import FloatArray, positive_scalar
 from ..certify import SOLVE_MARGIN, Certificate, certify, row_values
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
-from ..errors import InfeasibleError, SolverError, VerificationError
+from ..errors import ArgumentError, ArgumentTypeError, InfeasibleError, SolverError, VerificationError
 from ..system import LureSystem
 from . import sdp
 from .result import FeedbackDesign
 
-__all__ = ["max_volume_design", "search_tau", "DEFAULT_TAU_BRACKET"]
+__all__ = ["max_volume_design", "search_tau", "check_problem", "DEFAULT_TAU_BRACKET"]
 
 DEFAULT_TAU_BRACKET = (1e-2, 1e2)
 """Default bracket of the τ search (searched on a log scale)."""
@@ -99,6 +99,19 @@ class _Candidate(NamedTuple):
     status: str
 
 
+def check_problem(system: object, constraints: object, alpha_max: float | None = None) -> None:
+    """Raise unless ``system`` is a LureSystem and ``constraints`` fit it; α_max above the margin."""
+    if not isinstance(system, LureSystem):
+        raise ArgumentTypeError(f"system must be a LureSystem, got {type(system).__name__}")
+    if not isinstance(constraints, Constraints):
+        raise ArgumentTypeError(
+            f"constraints must be a Constraints object (e.g. Constraints.box(...)), got {type(constraints).__name__}"
+        )
+    constraints.check_dimensions(system.n, system.m)
+    if alpha_max is not None and alpha_max <= 10.0 * SOLVE_MARGIN:
+        raise ArgumentError(f"alpha_max must exceed the solver margin 10 * {SOLVE_MARGIN:g}, got {alpha_max!r}")
+
+
 def _symmetric(M: FloatArray) -> FloatArray:
     return 0.5 * (M + M.T)
 
@@ -165,9 +178,11 @@ def search_tau(
     verification, counts as −inf. A maximiser at an edge
     of the bracket triggers a warning: widen the bracket.
     """
+    if len(bracket) != 2:
+        raise ArgumentError(f"tau_bracket must be a pair (low, high), got {bracket!r}")
     lo, hi = (positive_scalar("tau_bracket[0]", bracket[0]), positive_scalar("tau_bracket[1]", bracket[1]))
     if not lo < hi:
-        raise ValueError(f"tau_bracket must be (low, high) with low < high, got {bracket}")
+        raise ArgumentError(f"tau_bracket must be (low, high) with low < high, got {bracket}")
     t0 = time.perf_counter()
     cache: dict[float, FeedbackDesign | None] = {}
 

@@ -7,7 +7,7 @@ from typing import Any
 from .._validation import positive_scalar
 from ..constraints import Constraints
 from ..system import LureSystem
-from .ellipsoid_design import max_volume_design
+from .ellipsoid_design import check_problem, max_volume_design
 from .result import FeedbackDesign
 
 __all__ = ["design_linear_feedback"]
@@ -68,7 +68,7 @@ def design_linear_feedback(
     >>> round(d.log_det, 2)
     10.09
     """
-    constraints.check_dimensions(system.n, system.m)
+    check_problem(system, constraints)
     t = TAU_DEFAULT if tau is None else positive_scalar("tau", tau)
     return max_volume_design(system, constraints, tau=t, theorem="Theorem 1",
                              solver_options=solver_options)

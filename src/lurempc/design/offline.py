@@ -27,14 +27,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import lmi
-from .._validation import FloatArray, as_matrix, as_symmetric, as_vector, frozen, positive_scalar
+from .._validation import FloatArray, as_float_array, as_matrix, as_symmetric, as_vector, frozen, positive_scalar
 from ..certify import Certificate, certify
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
-from ..errors import DimensionError, OutsideRegionError
+from ..errors import ArgumentError, DimensionError, OutsideRegionError
 from ..system import LureSystem
 from . import sdp
-from .ellipsoid_design import max_volume_design
+from .ellipsoid_design import check_problem, max_volume_design
 
 if TYPE_CHECKING:  # no runtime import of lurempc.control: it imports this module
     from ..control.base import SampleTime
@@ -156,7 +156,7 @@ class LookupTable:
         K_ = _stack("K", K, (N, m, n))
         pts = np.zeros((0, n)) if N == 1 else as_matrix("points", points, (N - 1, n))
         if np.any(alpha_ <= 0.0):
-            raise ValueError(f"alpha must be > 0 in every entry, got {alpha_.tolist()}")
+            raise ArgumentError(f"alpha must be > 0 in every entry, got {alpha_.tolist()}")
         P_ = np.array([as_symmetric(f"P[{j}]", P_[j], n, definite="pd") for j in range(N)])
         X_ = alpha_[:, None, None] * np.linalg.inv(P_)
         X_ = 0.5 * (X_ + np.swapaxes(X_, 1, 2))
@@ -266,11 +266,9 @@ class LookupTable:
 
 
 def _stack(name: str, value: ArrayLike, shape: tuple[int, int, int]) -> FloatArray:
-    arr = np.array(value, dtype=float)
+    arr = as_float_array(name, value)
     if arr.shape != shape:
         raise DimensionError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must have finite entries")
     return arr
 
 
@@ -281,7 +279,7 @@ def _default_points(E0: Ellipsoid, N: int, direction: ArrayLike | None) -> Float
     else:
         d = as_vector("direction", direction, E0.n)
     if not np.any(d != 0.0):
-        raise ValueError("direction must be a nonzero vector of length n")
+        raise ArgumentError("direction must be a nonzero vector of length n")
     x1 = FIRST_POINT_FRACTION * E0.boundary_point(d)
     j = np.arange(1, N)
     return ((N - j + 1) / N)[:, None] * x1[None, :]
@@ -368,13 +366,13 @@ def design_offline_table(
     (15, 0, True)
     """
     t0 = time.perf_counter()
-    constraints.check_dimensions(system.n, system.m)
+    check_problem(system, constraints)
     n = system.n
     if isinstance(n_ellipsoids, bool) or not isinstance(n_ellipsoids, (int, np.integer)) or n_ellipsoids < 1:
-        raise ValueError(f"n_ellipsoids must be an integer >= 1, got {n_ellipsoids!r}")
+        raise ArgumentError(f"n_ellipsoids must be an integer >= 1, got {n_ellipsoids!r}")
     N = int(n_ellipsoids)
     if points is not None and direction is not None:
-        raise ValueError("pass either points= (all x_j) or direction= (the default schedule), not both")
+        raise ArgumentError("pass either points= (all x_j) or direction= (the default schedule), not both")
     user_points = None
     if points is not None:
         user_points = as_matrix("points", points, (None, n))

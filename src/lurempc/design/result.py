@@ -64,11 +64,21 @@ class FeedbackDesign:
         """The verification margins as a dict."""
         return self.certificate.as_dict()
 
-    def controller(self, *, sample_time: float | None = None) -> LinearFeedback:
-        """The law u = K x as a :class:`~lurempc.control.LinearFeedback` controller."""
+    def __post_init__(self) -> None:
+        for name in ("K", "P", "X"):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)  # the verified numbers cannot be changed afterwards
+            object.__setattr__(self, name, arr)
+
+    def controller(self, *, sample_time: float | None = None, check_region: bool = True) -> LinearFeedback:
+        """The law u = K x as a :class:`~lurempc.control.LinearFeedback` controller.
+
+        With ``check_region`` (default) a run that starts outside ``ellipsoid`` raises
+        :class:`~lurempc.errors.OutsideRegionError`.
+        """
         from ..control.linear import LinearFeedback
 
-        return LinearFeedback(self.K, sample_time=sample_time)
+        return LinearFeedback(self.K, sample_time=sample_time, region=self.ellipsoid if check_region else None)
 
     def summary(self) -> dict[str, object]:
         """A JSON-ready dict of the design."""

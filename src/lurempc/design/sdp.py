@@ -26,7 +26,7 @@ from .. import lmi
 from .._validation import FloatArray
 from ..certify import SOLVE_MARGIN
 from ..constraints import Constraints
-from ..errors import InfeasibleError, SolverError
+from ..errors import ArgumentError, ArgumentTypeError, InfeasibleError, SolverError
 from ..system import LureSystem
 
 __all__ = ["LmiProblem", "build_problem", "solve", "SOLVER"]
@@ -104,7 +104,7 @@ def build_problem(
         cons.append(X >> eps * np.eye(n))
         obj = cp.Minimize(alpha)
     else:
-        raise ValueError(f"objective must be 'max_volume' or 'min_alpha', got {objective!r}")
+        raise ArgumentError(f"objective must be 'max_volume' or 'min_alpha', got {objective!r}")
     return LmiProblem(cp.Problem(obj, cons), X, Y, alpha, float(tau), point, X_outer)
 
 
@@ -127,14 +127,18 @@ def solve(lp: LmiProblem, *, what: str, solver_options: dict[str, Any] | None = 
         Status ``"optimal"`` or ``"optimal_inaccurate"``; the caller verifies the
         solution before using it.
     """
+    options = check_solver_options(solver_options)
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             # an inaccurate status is reported below and the solution is verified anyway
             warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            lp.problem.solve(solver=SOLVER, **(solver_options or {}))
+            lp.problem.solve(solver=SOLVER, **options)
     except cp.error.SolverError as exc:
-        raise SolverError(f"{what}: Clarabel failed: {exc}", status="solver_error") from exc
+        raise SolverError(
+            f"{what}: Clarabel stopped without a solution (numerical trouble). The problem may be "
+            "badly scaled or nearly infeasible: try another tau, check the units of the data, or "
+            "loosen solver_options (e.g. {'max_iter': 500}).", status="solver_error") from exc
     elapsed = time.perf_counter() - t0
     status = str(lp.problem.status)
     if status in _INFEASIBLE:
@@ -152,6 +156,23 @@ def solve(lp: LmiProblem, *, what: str, solver_options: dict[str, Any] | None = 
         solver_time=getattr(stats, "solve_time", None),
         iterations=getattr(stats, "num_iters", None),
     )
+
+
+def check_solver_options(solver_options: dict[str, Any] | None) -> dict[str, Any]:
+    """Validate Clarabel settings by name (``clarabel.DefaultSettings`` attributes)."""
+    if solver_options is None:
+        return {}
+    if not isinstance(solver_options, dict):
+        raise ArgumentTypeError(f"solver_options must be a dict of Clarabel settings, got {solver_options!r}")
+    import clarabel
+
+    known = clarabel.DefaultSettings()
+    for key, value in solver_options.items():
+        if not hasattr(known, key):
+            raise ArgumentError(f"unknown Clarabel setting {key!r} in solver_options")
+        if isinstance(getattr(known, key), bool | int | float) and not isinstance(value, bool | int | float):
+            raise ArgumentError(f"solver_options[{key!r}] must be a number or bool, got {value!r}")
+    return dict(solver_options)
 
 
 def values(lp: LmiProblem) -> tuple[FloatArray, FloatArray, float]:

@@ -9,8 +9,9 @@ from numpy.typing import ArrayLike
 from .. import lmi
 from .._validation import as_symmetric, positive_scalar
 from ..constraints import Constraints
+from ..errors import ArgumentError
 from ..system import LureSystem
-from .ellipsoid_design import DEFAULT_TAU_BRACKET, max_volume_design, search_tau
+from .ellipsoid_design import DEFAULT_TAU_BRACKET, check_problem, max_volume_design, search_tau
 from .result import FeedbackDesign
 
 __all__ = ["design_terminal_region"]
@@ -77,10 +78,11 @@ def design_terminal_region(
     >>> round(t.alpha, 3)
     5.0
     """
-    constraints.check_dimensions(system.n, system.m)
+    check_problem(system, constraints)
     Q_ = as_symmetric("Q", Q, system.n, definite="psd")
     R_ = as_symmetric("R", R, system.m, definite="pd")
     amax = None if alpha_max is None else positive_scalar("alpha_max", alpha_max)
+    check_problem(system, constraints, amax)
     Qh, Rh = lmi.symmetric_sqrt(Q_), lmi.symmetric_sqrt(R_)
 
     def design_at(t: float) -> FeedbackDesign:
@@ -91,7 +93,7 @@ def design_terminal_region(
     if tau is not None:
         return design_at(positive_scalar("tau", tau))
     if amax is None:
-        raise ValueError(
+        raise ArgumentError(
             "design_terminal_region: tau=None needs alpha_max (without a bound on alpha "
             "the volume grows with tau towards Theorem 1's); pass alpha_max=... or tau=..."
         )

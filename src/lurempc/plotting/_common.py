@@ -15,7 +15,7 @@ from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 
 from ..constraints import Constraints
-from ..errors import DimensionError
+from ..errors import ArgumentError, ArgumentTypeError, DimensionError
 from ..simulate import Trajectory
 
 DEFAULT_STYLES: tuple[Mapping[str, Any], ...] = tuple(
@@ -92,10 +92,10 @@ def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
 def _check_runs(runs: Mapping[str, Trajectory], what: str = "trajectories") -> Trajectory:
     """Check ``{name: Trajectory}`` (non-empty) and return its first run."""
     if not isinstance(runs, Mapping) or not runs:
-        raise ValueError(f"pass {what} as a non-empty mapping {{name: Trajectory}}, e.g. {{'linear': traj}}")
+        raise ArgumentError(f"pass {what} as a non-empty mapping {{name: Trajectory}}, e.g. {{'linear': traj}}")
     for name, tr in runs.items():
         if not isinstance(tr, Trajectory):
-            raise TypeError(f"{what}[{name!r}] is a {type(tr).__name__}, not a Trajectory from simulate()")
+            raise ArgumentTypeError(f"{what}[{name!r}] is a {type(tr).__name__}, not a Trajectory from simulate()")
     return next(iter(runs.values()))
 
 
@@ -113,7 +113,7 @@ def _interval(name: str, bounds: Interval) -> tuple[float, float] | None:
         return (-abs(float(bounds)), abs(float(bounds)))  # type: ignore[arg-type]
     lo, hi = (float(v) for v in bounds)  # type: ignore[union-attr]
     if not lo < hi:
-        raise ValueError(f"{name} must be b (for ±b) or (lower, upper) with lower < upper, got {bounds!r}")
+        raise ArgumentError(f"{name} must be b (for ±b) or (lower, upper) with lower < upper, got {bounds!r}")
     return (lo, hi)
 
 
@@ -204,7 +204,7 @@ def save_figure(fig: Figure, path: str | Path, *, format: str | None = None, dpi
     out = Path(path)
     fmt = (format or out.suffix.lstrip(".")).lower()
     if fmt not in SUPPORTED_FORMATS:
-        raise ValueError(f"cannot save {str(out)!r} as {fmt!r}: use a .png, .svg or .pdf path, or format=")
+        raise ArgumentError(f"cannot save {str(out)!r} as {fmt!r}: use a .png, .svg or .pdf path, or format=")
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         fig.savefig(out, format=fmt, dpi=dpi)

@@ -10,7 +10,7 @@ from matplotlib.lines import Line2D
 
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
-from ..errors import DimensionError
+from ..errors import ArgumentError, DimensionError
 from ..simulate import Trajectory
 from ._common import (
     BOUND_STYLE,
@@ -85,10 +85,10 @@ def plot_ellipsoids(
         If kind is not "projection" or "slice", or there is nothing to draw.
     """
     if kind not in ("projection", "slice"):
-        raise ValueError(f"kind must be 'projection' or 'slice', got {kind!r}")
+        raise ArgumentError(f"kind must be 'projection' or 'slice', got {kind!r}")
     runs = dict(trajectories or {})
     if not ellipsoids and not runs:
-        raise ValueError("nothing to draw: pass at least one ellipsoid or trajectory")
+        raise ArgumentError("nothing to draw: pass at least one ellipsoid or trajectory")
     if runs:
         _check_runs(runs)
     sets = {name: (e,) if isinstance(e, Ellipsoid) else tuple(e) for name, e in ellipsoids.items()}

@@ -12,6 +12,7 @@ from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from ..constraints import Constraints
+from ..errors import ArgumentError
 from ._common import (
     BOUND_STYLE,
     MARKERS,
@@ -31,7 +32,7 @@ from ._common import (
 def _check_results(results: Results) -> list[str]:
     """The nonlinearity names, in order of first appearance."""
     if not isinstance(results, Mapping) or not results:
-        raise ValueError("pass results as {controller name: {nonlinearity name: Trajectory}}")
+        raise ArgumentError("pass results as {controller name: {nonlinearity name: Trajectory}}")
     names: list[str] = []
     for ctrl, runs in results.items():
         _check_runs(runs, f"results[{ctrl!r}]")
@@ -78,7 +79,7 @@ def plot_constraint_values(results: Results, *, constraints: Constraints | None 
                 continue
             tr = runs[name]
             if constraints is None and tr.max_constraint is None:
-                raise ValueError(f"results[{ctrl!r}][{name!r}] has no max_constraint: pass constraints= "
+                raise ArgumentError(f"results[{ctrl!r}][{name!r}] has no max_constraint: pass constraints= "
                                  "here or to simulate()")
             xs.append(c + (k - (len(names) - 1) / 2) * width)
             ys.append(constraints.max_value(tr.x, tr.u) if constraints is not None else tr.max_constraint)
