@@ -6,7 +6,7 @@ import pytest
 import lurempc as lm
 from lurempc.certify import ROW_TOL, STRICT_TOL
 from lurempc.control.base import Controller
-from lurempc.control.offline_mpc import OfflineMPC
+from lurempc.control.offline_mpc import EXIT_RTOL, OfflineMPC
 from lurempc.design.offline import BOUNDARY_RTOL, FIRST_POINT_FRACTION, LookupTable, design_offline_table
 from lurempc.errors import DimensionError, InfeasibleError, OutsideRegionError, SolverError
 from lurempc.nonlinearities import LowerEdge, Switching, UpperEdge, WorstCase
@@ -115,7 +115,9 @@ def test_single_ellipsoid_table(arm):
     t = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=1)
     assert t.n_ellipsoids == 1 and t.points.shape == (0, 4)
     law = OfflineMPC(t).law(0.0, 0.1 * arm.x0)
-    assert law.switch is None and law.info["index"] == 0
+    assert law.info["index"] == 0
+    y = np.array([0.01, -0.2, 0.03, 0.1])  # the only event left: leaving E_0
+    assert law.switch(y) == pytest.approx(1.0 + EXIT_RTOL - y @ t.P[0] @ y / t.alpha[0], rel=1e-12)
 
 
 def test_a_point_outside_the_previous_ellipsoid_is_rejected_naming_j(arm):
@@ -215,9 +217,14 @@ def test_offline_mpc_laws(table, arm):
     assert j == table.index(x) == ctrl.index and law.info["fallback"] is False
     np.testing.assert_array_equal(law.gain, table.K[j])
     y = np.array([0.01, -0.2, 0.03, 0.1])
-    assert law.switch(y) == pytest.approx(y @ table.P[j + 1] @ y - table.alpha[j + 1], rel=1e-12)
+    enter = y @ table.P[j + 1] @ y / table.alpha[j + 1] - 1.0  # enters E_{j+1} ...
+    leave = 1.0 + EXIT_RTOL - y @ table.P[j] @ y / table.alpha[j]  # ... or leaves E_j
+    assert law.switch(y) == pytest.approx(min(enter, leave), rel=1e-12)
+    assert law.switch(x) > 0.0  # no event at the state the law was issued for
     assert ctrl.law(0.0, x) is law  # the laws are precomputed
-    assert ctrl.law(0.0, np.zeros(4)).switch is None  # E_{N−1}: keep K_{N−1}
+    last = ctrl.law(0.0, np.zeros(4))  # E_{N−1}: keep K_{N−1}, watch only for leaving it
+    assert last.info["index"] == table.n_ellipsoids - 1
+    assert last.switch(y) == pytest.approx(1.0 + EXIT_RTOL - y @ table.P[-1] @ y / table.alpha[-1], rel=1e-12)
     sampled = OfflineMPC(table, sample_time=0.125)
     assert sampled.law(0.0, x).switch is None and sampled.sample_time == 0.125
     with pytest.raises(ValueError):
@@ -313,3 +320,12 @@ def test_robust_under_sector_members(arm, table, adversary, sample_time, rng):
         assert idx == sorted(idx) and not any(i["restarted"] for i in tr.step_info)
         reached = [table.index(x) for x in tr.x]
         assert reached == sorted(reached)  # invariance of every E_j
+
+
+def test_leaving_the_table_is_detected_in_continuous_mode(arm, arm_terminal):
+    """A plant outside the sector (γ = −20 z) leaves E_0: the run stops with a typed error."""
+    table = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
+                                 alpha_max=arm.alpha_max)
+    with pytest.raises(OutsideRegionError, match="outside the outer ellipsoid"):
+        simulate(arm.system, OfflineMPC(table), arm.x0, 5.0, nonlinearity=lambda z: -20.0 * z,
+                 constraints=arm.constraints)

@@ -15,7 +15,12 @@ from ..design.offline import LookupTable, bisect_index
 from ..errors import ArgumentTypeError, OutsideRegionError
 from .base import ControlLaw, SampleTime, as_state, sampling_instants
 
-__all__ = ["OfflineMPC"]
+__all__ = ["OfflineMPC", "EXIT_RTOL"]
+
+EXIT_RTOL = 1e-6
+"""In continuous mode, leaving E_j by more than this relative margin (possible only for a
+plant outside the sector) is a state event: the look-up restarts from E_0, and a state
+outside E_0 raises :class:`OutsideRegionError` at that instant."""
 
 
 class OfflineMPC:
@@ -27,7 +32,9 @@ class OfflineMPC:
     * ``sample_time=None`` (continuous, the paper's Algorithm 2): the law carries the
       switch g(x) = xᵀP_{j+1}x − α_{j+1}; the simulator locates the instant x(t)
       enters E_{j+1} as a state event and asks again, which gives K_{j+1}. In E_{N−1}
-      there is no switch: K_{N−1} is kept for ever (45).
+      K_{N−1} is kept for ever (45). The switch also fires if x leaves E_j by more than
+      ``EXIT_RTOL`` (impossible for γ in the sector), so that leaving the certified
+      region is never missed between events.
     * with a sample time: the bisection runs at each sampling instant (Remark 4) and
       the gain found is applied continuously until the next instant.
 
@@ -90,12 +97,19 @@ class OfflineMPC:
     def _make_law(self, j: int, restarted: bool) -> ControlLaw:
         info = MappingProxyType({"index": j, "fallback": False, "restarted": restarted})
         switch = None
-        if self._sample_time is None and j < self._N - 1:
-            P_next = np.array(self.table.P[j + 1])
-            a_next = float(self.table.alpha[j + 1])
+        if self._sample_time is None:
+            P_j, a_j = np.array(self.table.P[j]), float(self.table.alpha[j])
+            if j < self._N - 1:
+                P_next, a_next = np.array(self.table.P[j + 1]), float(self.table.alpha[j + 1])
 
-            def switch(x: FloatArray, P: FloatArray = P_next, a: float = a_next) -> float:
-                return float(x @ P @ x) - a
+                def switch(x: FloatArray, P: FloatArray = P_next, a: float = a_next,
+                           Pj: FloatArray = P_j, aj: float = a_j) -> float:
+                    # enters E_{j+1}, or leaves E_j (impossible for γ in the sector)
+                    return min(float(x @ P @ x) / a - 1.0, 1.0 + EXIT_RTOL - float(x @ Pj @ x) / aj)
+            else:
+
+                def switch(x: FloatArray, Pj: FloatArray = P_j, aj: float = a_j) -> float:
+                    return 1.0 + EXIT_RTOL - float(x @ Pj @ x) / aj
 
         return ControlLaw(gain=self.table.K[j], switch=switch, info=info)
 
