@@ -1,11 +1,15 @@
 """lurempc: robust control and MPC of constrained, sector-bounded Lur'e systems.
 
 The plant is x' = A x + G γ(H x) + B u with γ uncertain in the sector [0, β z] and
-polytopic constraints c_iᵀx + d_iᵀu ≤ 1. See :func:`design_linear_feedback`
-(Theorem 1) and :func:`design_terminal_region` (Theorem 2).
+polytopic constraints c_iᵀx + d_iᵀu ≤ 1. The four controllers of the reference paper:
+:func:`design_linear_feedback` (Theorem 1), :func:`design_terminal_region` with
+:class:`QIHNMPC` (Theorem 2, Sec. 4–5), :class:`RobustMPC` (Theorem 3), and
+:func:`design_offline_table` with :class:`OfflineMPC` (Algorithms 1 and 2); all run in
+closed loop with :func:`simulate` on a plant with any γ of the sector.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
+from importlib.metadata import version as _version
 
 from . import examples, nonlinearities
 from .certify import Certificate
@@ -69,8 +73,8 @@ def __getattr__(name: str) -> object:
 
 
 try:
-    __version__ = version("lurempc")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = _version("lurempc")
+except _PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0"
 
 __all__ = [

@@ -20,20 +20,19 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_matrix, as_symmetric, frozen, positive_scalar
-from ..certify import certify
 from ..constraints import Constraints
-from ..errors import ArgumentError, ArgumentTypeError, InfeasibleError, SolverError
-from ..lmi import symmetric_sqrt
+from ..errors import ArgumentError, InfeasibleError, SolverError
 from ..system import LureSystem
 from . import _qih_ocp as ocp_
+from ._qih_terminal import terminal_data, verify_terminal
 from .base import ControlLaw, as_state
+from .qih_plan import QIHPlan
 
 __all__ = ["QIHNMPC", "QIHPlan"]
 
@@ -43,36 +42,6 @@ FEASIBILITY_TOL = 1e-6
 """Largest violation of a defect, a bound or a row (all scaled to 1) accepted in a solution."""
 GRID_TOL = 1e-9
 """Relative tolerance for ``horizon`` being an integer multiple of ``sample_time``."""
-
-
-@dataclass(frozen=True, eq=False)
-class QIHPlan:
-    """The open-loop plan of one sampling instant.
-
-    Attributes
-    ----------
-    t : ndarray, shape (N + 1,)
-        Node times t_k + j δ, j = 0..N, seconds.
-    x : ndarray, shape (N + 1, n)
-        Predicted states at the nodes (x[0] is the measured state).
-    u : ndarray, shape (N, m)
-        The piecewise-constant input, u[j] on [t[j], t[j+1]).
-    cost : float
-        Objective (19): integrated stage cost plus terminal penalty (NaN for a fallback).
-    terminal_value : float
-        x_NᵀPx_N; the terminal constraint (20) is ``terminal_value <= alpha``.
-    alpha : float
-    fallback : bool
-        True if this is the shifted tail of the previous plan (the solve failed).
-    """
-
-    t: FloatArray
-    x: FloatArray
-    u: FloatArray
-    cost: float
-    terminal_value: float
-    alpha: float
-    fallback: bool
 
 
 class QIHNMPC:
@@ -106,9 +75,9 @@ class QIHNMPC:
         Sampling period, seconds; also the length of the N prediction intervals.
     solver : {"auto", "sqp", "ipopt"}
         ``"sqp"``: CasADi's SQP method with the active-set QP solver qrqp, warm-started
-        from the shifted previous solution (on the arm, N = 80: a median of 1.4 ms per
-        solve with JIT, 3 ms without). ``"ipopt"``: IPOPT warm-started in primal and dual
-        (8.5 ms, 3.8 ms with JIT; see ``benchmarks/qih_step.py``). ``"auto"``
+        from the shifted previous solution (on the arm, N = 80: a median of about 1.4–2 ms
+        per solve with JIT, 3 ms without). ``"ipopt"``: IPOPT warm-started in primal and
+        dual (about 8.5 ms; 4–7 ms with JIT; see ``benchmarks/qih_step.py``). ``"auto"``
         (default): the first problem by IPOPT from a cold start, then SQP; a step whose
         SQP solve fails is retried with IPOPT. Failing solves after the first fall back to
         the shifted previous plan (``info['fallback']``).
@@ -181,9 +150,9 @@ class QIHNMPC:
         constraints.check_dimensions(n, m)
         Q_ = as_symmetric("Q", Q, n, definite="psd")
         R_ = as_symmetric("R", R, m, definite="pd")
-        self.P, self.alpha, self.K = _terminal(terminal, n, m)
+        self.P, self.alpha, self.K = terminal_data(terminal, n, m)
         if check_terminal:
-            _verify_terminal(system, constraints, Q_, R_, terminal, self.P, self.alpha, self.K)
+            verify_terminal(system, constraints, Q_, R_, terminal, self.P, self.alpha, self.K)
         self._sample_time = positive_scalar("sample_time", sample_time)
         self.horizon = positive_scalar("horizon", horizon)
         N = int(round(self.horizon / self._sample_time))
@@ -400,30 +369,3 @@ class QIHNMPC:
     def __repr__(self) -> str:
         return (f"QIHNMPC(horizon={self.horizon:g}, sample_time={self._sample_time:g}, N={self._ocp.N}, "
                 f"solver={self.solver!r}, jit={self.jit})")
-
-
-def _terminal(terminal: Any, n: int, m: int) -> tuple[FloatArray, float, FloatArray | None]:
-    """(P, α, K) of Theorem 2's design (K may be absent)."""
-    if not (hasattr(terminal, "P") and hasattr(terminal, "alpha")):
-        raise ArgumentTypeError(
-            "terminal must be a FeedbackDesign from design_terminal_region (or an object with P, "
-            f"alpha and optionally K), got {type(terminal).__name__}"
-        )
-    P = frozen(as_symmetric("terminal.P", terminal.P, n, definite="pd"))
-    alpha = positive_scalar("terminal.alpha", terminal.alpha)
-    K = getattr(terminal, "K", None)
-    return P, alpha, None if K is None else frozen(as_matrix("terminal.K", K, (m, n)))
-
-
-def _verify_terminal(system: LureSystem, constraints: Constraints, Q: FloatArray, R: FloatArray, terminal: Any,
-                     P: FloatArray, alpha: float, K: FloatArray | None) -> None:
-    """Raise unless (26)–(27) hold for this plant, constraints and cost at X = αP⁻¹ (Theorem 2)."""
-    tau = getattr(terminal, "tau", None)
-    if K is None or tau is None:
-        raise ArgumentTypeError(
-            "terminal needs K and tau to be verified (a FeedbackDesign from design_terminal_region); "
-            "pass check_terminal=False to use a P and alpha without a certificate")
-    X = alpha * np.linalg.inv(P)
-    cert = certify(system, constraints, 0.5 * (X + X.T), K, alpha, positive_scalar("terminal.tau", tau),
-                   Q_half=symmetric_sqrt(Q), R_half=symmetric_sqrt(R))
-    cert.require("QIH-NMPC terminal ingredients (Theorem 2 for this system, constraints, Q and R)")
