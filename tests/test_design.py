@@ -21,6 +21,10 @@ P_PAPER = np.array(
     ]
 )
 PAPER_REL_TOL = 0.05  # relative Frobenius distance to the paper's printed P
+BOUNDARY_ROW_TOL = 1e-9  # rows at sampled boundary points (verified to ROW_TOL, solved with a 1e-7 back-off)
+THM1_ARM_LOG_DET = 10.092  # SPEC §3 (an independent re-solve); compared to its 3 decimals
+THM1_ARM_LOG_DET_TOL = 1e-3
+SHAPE_RTOL = 1e-4  # X and K of the same optimum from different τ (solver accuracy on entries)
 INVARIANCE_RTOL = 1e-6  # xᵀPx along a simulated run, relative to α (integrator rtol 1e-8)
 ROW_SIM_TOL = 1e-6  # constraint rows along a simulated run
 
@@ -34,17 +38,38 @@ def test_arm_terminal_region_matches_paper(arm, arm_terminal):
     assert t.certificate.ok
     assert t.certificate.decrease_margin >= STRICT_TOL and t.certificate.row_margin >= -ROW_TOL
     np.testing.assert_allclose(t.P, t.alpha * np.linalg.inv(t.X), rtol=1e-10)
-    np.testing.assert_allclose(t.K @ t.X, t.K @ t.X)
+    _independent_check(arm.system, arm.constraints, t, Q=arm.Q, R=arm.R)
+
+
+def _independent_check(system, constraints, d, *, Q=None, R=None, n_directions=4000, seed=0):
+    """Check a design without certify(): the Lyapunov form (15)/(30) in (P, K) and the rows
+    at many boundary points of the ellipsoid, with u = K x."""
+    P, K, tau, beta = d.P, d.K, d.tau, np.diag(system.beta)
+    Acl = system.A + system.B @ K
+    top = Acl.T @ P + P @ Acl
+    if Q is not None:
+        top = top + Q + K.T @ R @ K
+    off = P @ system.G + 0.5 * tau * system.H.T @ beta.T
+    M = np.block([[top, off], [off.T, -tau * np.eye(system.p)]])
+    scale = 1.0 / np.sqrt(np.abs(np.diag(M)))
+    assert np.linalg.eigvalsh(M * scale[:, None] * scale[None, :]).max() < 0.0  # (15)/(30) ≺ 0
+    dirs = np.random.default_rng(seed).normal(size=(n_directions, system.n))
+    x = np.array([d.ellipsoid.boundary_point(v) for v in dirs])
+    assert constraints.max_value(x, x @ K.T) <= 1.0 + BOUNDARY_ROW_TOL
 
 
 def test_theorem1_arm_log_det_and_tau_invariance(arm):
     designs = [lm.design_linear_feedback(arm.system, arm.constraints, tau=tau) for tau in (0.5, 2.68, 10.0)]
     for d in designs:
-        assert d.log_det == pytest.approx(10.092, abs=1e-3)  # SPEC §3
+        assert d.log_det == pytest.approx(THM1_ARM_LOG_DET, abs=THM1_ARM_LOG_DET_TOL)
         assert d.certificate.ok
-    # every τ gives the same ellipsoid: compare the shape matrices X
+        _independent_check(arm.system, arm.constraints, d)
+    # every τ gives the same ellipsoid and gain (the scaling argument of the docstring)
     for d in designs[1:]:
         np.testing.assert_allclose(d.log_det, designs[0].log_det, rtol=SOLVER_RTOL)
+        np.testing.assert_allclose(d.X, designs[0].X, rtol=SHAPE_RTOL, atol=SHAPE_RTOL * np.abs(d.X).max())
+        np.testing.assert_allclose(d.K, designs[0].K, rtol=SHAPE_RTOL, atol=SHAPE_RTOL * np.abs(d.K).max())
+        assert d.alpha / d.tau == pytest.approx(designs[0].alpha / designs[0].tau, rel=SHAPE_RTOL)
     assert lm.design_linear_feedback(arm.system, arm.constraints).tau == 1.0
 
 
@@ -52,8 +77,9 @@ def test_tau_search_beats_the_grid(arm, arm_terminal):
     with _no_warning():
         s = lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, alpha_max=5.0)
     assert s.tau_search
-    assert s.log_det >= max(v for _, v in s.tau_search) - 1e-12
-    assert s.log_det >= arm_terminal.log_det - SOLVER_RTOL * abs(arm_terminal.log_det)
+    for tau in (1.0, 2.0, 2.68, 3.0, 4.0, 8.0):  # an independent scan of fixed-τ designs
+        fixed = lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=tau, alpha_max=5.0)
+        assert s.log_det >= fixed.log_det - SOLVER_RTOL * abs(fixed.log_det)
     assert 1.0 < s.tau < 5.0  # the paper's line search found 2.68
     assert s.certificate.ok
 
@@ -120,6 +146,7 @@ def _sector_members(system, P):
         "upper": lambda z: beta * z,
         "saturation": lambda z: beta * np.clip(z, -0.5, 0.5),
         "worst": Worst(),
+        "switching": lm.Switching(beta, period=0.2),
     }
 
 
@@ -136,6 +163,8 @@ def test_random_plants_boundary_points_stay_inside(seed, theorem):
     except (lm.InfeasibleError, lm.VerificationError, lm.SolverError) as exc:
         pytest.skip(f"no design returned for this random plant: {type(exc).__name__}")
     assert d.certificate.ok
+    _independent_check(s, c, d, Q=None if theorem == "Theorem 1" else 0.1 * np.eye(s.n),
+                       R=None if theorem == "Theorem 1" else 0.1 * np.eye(s.m))
     e = d.ellipsoid
     for direction in g.normal(size=(3, s.n)):
         x0 = e.boundary_point(direction)
@@ -208,3 +237,49 @@ def test_designs_do_not_depend_on_state_units(arm, arm_terminal, arm_linear, sca
     assert lin.log_det - shift == pytest.approx(arm_linear.log_det, rel=UNITS_RTOL)
     assert term.log_det - shift == pytest.approx(arm_terminal.log_det, rel=UNITS_RTOL)
     np.testing.assert_allclose(term.K @ S, arm_terminal.K, rtol=1e-3, atol=1e-4)
+
+
+RANDOM_SEEDS = range(8)
+MIN_RANDOM_DESIGNS = 6  # of 8 random plants (measured: 7 for each theorem; one is degenerate or infeasible)
+
+
+@pytest.mark.filterwarnings("ignore:.*edge of the bracket:RuntimeWarning")
+def test_most_random_plants_get_a_design():
+    """The skips above are rare: a regression that fails most designs is caught here."""
+    returned = {1: 0, 2: 0}
+    for seed in RANDOM_SEEDS:
+        s, c, _ = _random_plant(seed)
+        for theorem in returned:
+            try:
+                if theorem == 1:
+                    lm.design_linear_feedback(s, c, tau=1.0)
+                else:
+                    lm.design_terminal_region(s, c, 0.1 * np.eye(s.n), 0.1 * np.eye(s.m), alpha_max=10.0)
+                returned[theorem] += 1
+            except (lm.InfeasibleError, lm.VerificationError, lm.SolverError):
+                pass
+    assert min(returned.values()) >= MIN_RANDOM_DESIGNS, returned
+
+
+def test_mixed_state_input_row_holds_along_the_law():
+    """A row c_iᵀx + d_iᵀu ≤ 1 with both parts nonzero (the sign of d_iᵀY in (10) matters)."""
+    s = lm.LureSystem([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[0.0], [-1.0]], [[1.0, 0.0]], beta=2.0)
+    F = np.array([[1.0, 0.0], [-1.0, 0.0], [0.5, 0.0], [-0.5, 0.0]])
+    E = np.array([[0.0], [0.0], [1.0], [-1.0]])
+    c = lm.Constraints.from_polytope(F, E, [1.0, 1.0, 0.8, 0.8])  # |x1| ≤ 1, |x1/2 + u| ≤ 0.8
+    for d in (lm.design_linear_feedback(s, c),
+              lm.design_terminal_region(s, c, np.eye(2), np.eye(1), tau=1.0, alpha_max=10.0)):
+        _independent_check(s, c, d)
+
+
+def test_theorem1_bad_tau_and_theorem2_failures(arm, monkeypatch):
+    with pytest.raises(ValueError, match="tau"):
+        lm.design_linear_feedback(arm.system, arm.constraints, tau=-1.0)
+    s = lm.LureSystem([[1.0]], [[0.0]], [[0.0]], [[1.0]], beta=1.0)
+    with pytest.raises(lm.InfeasibleError) as info:
+        lm.design_terminal_region(s, lm.Constraints.box(1, 1, x_max=1.0, u_max=1.0), [[1.0]], [[1.0]], tau=1.0)
+    assert "infeasible" in info.value.status
+    real = ellipsoid_design.sdp.values
+    monkeypatch.setattr(ellipsoid_design.sdp, "values", lambda lp: (lambda X, K, a: (X, 3.0 * K, a))(*real(lp)))
+    with pytest.raises(lm.VerificationError):
+        lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, alpha_max=5.0)

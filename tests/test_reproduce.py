@@ -83,3 +83,17 @@ def test_cli_reports_errors_without_traceback(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["reproduce", "--a43", "nan"])
     assert "finite" in capsys.readouterr().err
+
+
+def test_the_papers_findings_hold_in_the_quick_run(result_dir):
+    """Issue 7: the cost ordering of Fig. 4, the unsettled linear law, every controller within
+    its constraints; QIH-NMPC uses the input range most fully of the four (Fig. 7)."""
+    s = json.loads((result_dir / "summary.json").read_text())
+    c = s["controllers"]
+    J = {k: c[k]["J_final"] for k in CONTROLLERS}
+    assert J["qih_nmpc"] < J["robust_nmpc"] < J["offline_nmpc"] < J["linear"]
+    assert not c["linear"]["settled"]
+    assert all(c[k]["worst_constraint"] <= 1.0 + 1e-6 for k in CONTROLLERS)
+    assert c["qih_nmpc"]["max_abs_u"] == max(c[k]["max_abs_u"] for k in CONTROLLERS)
+    by_claim = {f["claim"]: f["agrees"] for f in s["findings"]}
+    assert by_claim["J(2.5): QIH-NMPC < robust NMPC < offline NMPC < linear law (Fig. 4)"]

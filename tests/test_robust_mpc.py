@@ -324,3 +324,47 @@ def test_fallback_outside_the_sector_is_flagged_uncertified(arm):
     flags = [(i["fallback"], i["certified"]) for i in tr.step_info]
     assert all(c for f, c in flags if not f)  # a new solution is always certified at x_k
     assert any(not c for _, c in flags)
+
+
+V_RTOL = 1e-6  # xᵀP_k x between output points, relative to α_k (integrator rtol 1e-8)
+
+
+class _Recorder:
+    """Wraps a RobustMPC and remembers the ellipsoid applied from each sampling instant."""
+
+    def __init__(self, mpc):
+        self.mpc, self.applied = mpc, []
+
+    @property
+    def sample_time(self):
+        return self.mpc.sample_time
+
+    def reset(self):
+        self.mpc.reset()
+        self.applied = []
+
+    def law(self, t, x):
+        law = self.mpc.law(t, x)
+        self.applied.append((t, self.mpc.ellipsoid))
+        return law
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_lyapunov_decrease_within_samples_on_random_plants(seed):
+    """Theorem 3 (iii): on [t_k, t_k+1) V_k = xᵀP_k x decreases for every γ in the sector,
+    here against the adversary of the current certificate; the rows hold."""
+    from tests.test_design import _random_plant
+
+    s, c, _ = _random_plant(seed)
+    Q, R = 0.1 * np.eye(s.n), 0.1 * np.eye(s.m)
+    term = lm.design_terminal_region(s, c, Q, R, alpha_max=10.0)
+    mpc = RobustMPC(s, c, Q, R, tau=term.tau, sample_time=0.1)
+    rec = _Recorder(mpc)
+    x0 = 0.9 * term.ellipsoid.boundary_point(np.ones(s.n))
+    tr = simulate(s, rec, x0, 2.0, nonlinearity=CurrentCertificateAdversary(s, mpc), constraints=c)
+    assert tr.max_constraint <= 1.0 + 1e-6
+    bounds = [t for t, _ in rec.applied] + [tr.t[-1]]
+    for k, (t_k, e) in enumerate(rec.applied):
+        seg = (tr.t >= t_k) & (tr.t <= bounds[k + 1])
+        V = e.value(tr.x[seg])
+        assert np.all(np.diff(V) <= V_RTOL * e.alpha), (seed, k)

@@ -168,3 +168,13 @@ def test_wrong_objects_and_integrator_options():
     for kwargs in ({"rtol": -1.0}, {"atol": 0.0}, {"max_step": 0.0}, {"method": "Euler"}):
         with pytest.raises(lm.ArgumentError):
             simulate(s, lin, [1.0], 1.0, nonlinearity=lambda z: z, **kwargs)
+
+
+def test_constant_input_of_the_wrong_shape():
+    class Bad(_ConstantZOH):
+        def law(self, t, x):
+            return ControlLaw(input=np.array([1.0, 2.0]))
+
+    s = lm.LureSystem([[-1.0]], [[1.0]], [[0.0]], [[1.0]], beta=1.0)
+    with pytest.raises(lm.SimulationError, match="input of shape"):
+        simulate(s, Bad(0.1), [1.0], 1.0, nonlinearity=lambda z: 0 * z)

@@ -73,3 +73,19 @@ def test_loop_transformation_general_sector():
 def test_loop_transformation_rejects_empty_sector():
     with pytest.raises(SectorError):
         LureSystem.from_sector(A, B, G, H, beta_lo=2.0, beta_hi=1.0)
+
+
+def test_the_papers_robot_arm_data():
+    import lurempc as lm
+
+    arm = lm.examples.flexible_link_arm()
+    assert arm.system.A[3, 2] == -16.7 and lm.examples.flexible_link_arm(a43=-16.17).system.A[3, 2] == -16.17
+    np.testing.assert_array_equal(arm.system.beta, [2.0])
+    np.testing.assert_array_equal(arm.x0, [1.1, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(np.diag(arm.Q), [1.0, 0.1, 1.0, 0.1])
+    assert (arm.tau, arm.alpha_max, arm.t_final, arm.n_ellipsoids) == (2.68, 5.0, 2.5, 15)
+    assert (arm.qih_horizon, arm.qih_sample_time, arm.robust_sample_time) == (2.0, 0.025, 0.125)
+    z = np.linspace(-3.0, 3.0, 61)
+    np.testing.assert_allclose([arm.gamma(np.array([v]))[0] for v in z], np.sin(z) + z)
+    x = np.array([np.pi / 2, 5.0, -np.pi / 2, 5.0])
+    assert arm.constraints.max_value(x, [1.5]) == pytest.approx(1.0)
