@@ -148,3 +148,16 @@ def test_a_loaded_table_drives_the_controller(table, tmp_path, arm):
     loaded = load_table(table.save(tmp_path / "t.json"))
     law = loaded.controller().law(0.0, arm.x0)
     np.testing.assert_array_equal(law.gain, table.K[table.index(arm.x0)])
+
+
+def test_load_rejects_a_table_for_another_plant(tmp_path, arm):
+    import lurempc as lm
+
+    table = lm.design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
+                                    alpha_max=arm.alpha_max)
+    path = table.save(tmp_path / "t.json")
+    same = lm.LookupTable.load(path, system=arm.system, constraints=arm.constraints)
+    np.testing.assert_array_equal(same.K, table.K)
+    other = lm.examples.flexible_link_arm(a43=-16.17)
+    with pytest.raises(lm.TableFormatError, match="another plant"):
+        lm.LookupTable.load(path, system=other.system)

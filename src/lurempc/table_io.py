@@ -186,8 +186,17 @@ def table_from_dict(doc: Any) -> LookupTable:
         raise TableFormatError(f"invalid look-up table: {exc}") from exc
 
 
-def load_table(path: str | PathLike[str]) -> LookupTable:
+def load_table(path: str | PathLike[str], *, system: LureSystem | None = None,
+               constraints: Constraints | None = None) -> LookupTable:
     """Read a table written by :func:`save_table` and verify every entry again.
+
+    Parameters
+    ----------
+    path : str or path-like
+    system, constraints : optional
+        The plant and constraints the table is meant for. If given, they must equal the
+        ones stored in the file (to 1e-12 relative): a table certified for another
+        plant is rejected.
 
     Raises
     ------
@@ -204,6 +213,22 @@ def load_table(path: str | PathLike[str]) -> LookupTable:
     except ValueError as exc:  # json.JSONDecodeError is a ValueError
         raise TableFormatError(f"{path}: not a valid JSON look-up table: {exc}") from exc
     try:
-        return table_from_dict(doc)
+        table = table_from_dict(doc)
     except TableFormatError as exc:
         raise TableFormatError(f"{path}: {exc}") from exc
+    _check_same_plant(path, table, system, constraints)
+    return table
+
+
+def _check_same_plant(path: str | PathLike[str], table: LookupTable, system: LureSystem | None,
+                      constraints: Constraints | None) -> None:
+    pairs: list[tuple[str, np.ndarray, np.ndarray]] = []
+    if system is not None:
+        pairs += [(name, getattr(system, name), getattr(table.system, name)) for name in ("A", "B", "G", "H", "beta")]
+    if constraints is not None:
+        pairs += [(name, getattr(constraints, name), getattr(table.constraints, name)) for name in ("C", "D")]
+    for name, given, stored in pairs:
+        if given.shape != stored.shape or not np.allclose(given, stored, rtol=1e-12, atol=1e-14):
+            raise TableFormatError(
+                f"{path}: the table was certified for another plant ({name} differs from the one given)"
+            )

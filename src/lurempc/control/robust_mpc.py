@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -253,7 +254,7 @@ class RobustMPC:
             "solver_time": solver_time, "iterations": iterations, "level": level,
             "certified": bool(level <= 1.0 + ROW_TOL), "wall_time": time.perf_counter() - t0,
         }
-        return ControlLaw(gain=self._K, info=info)
+        return ControlLaw(gain=self._K, info=MappingProxyType(info))
 
     def _raise_first(self, sol: ConicSolution, cert: Certificate | None, xk: FloatArray) -> None:
         where = np.array2string(xk, precision=4)

@@ -224,8 +224,11 @@ class LookupTable:
         return save_table(self, path)
 
     @classmethod
-    def load(cls, path: str | PathLike[str]) -> LookupTable:
+    def load(cls, path: str | PathLike[str], *, system: LureSystem | None = None,
+             constraints: Constraints | None = None) -> LookupTable:
         """Read and re-verify a table written by :meth:`save` (see :mod:`lurempc.table_io`).
+
+        ``system`` and ``constraints``, if given, must equal the ones stored in the file.
 
         Raises
         ------
@@ -234,7 +237,7 @@ class LookupTable:
         """
         from ..table_io import load_table
 
-        return load_table(path)
+        return load_table(path, system=system, constraints=constraints)
 
     def to_c(self, path: str | PathLike[str], *, prefix: str = "lurempc") -> tuple[Path, Path]:
         """Write a dependency-free C99 source/header pair (see :mod:`lurempc.export_c`)."""
