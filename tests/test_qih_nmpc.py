@@ -307,3 +307,11 @@ def test_terminal_for_other_data_is_refused(arm, arm_terminal):
                 horizon=0.25, sample_time=arm.qih_sample_time)
     with pytest.raises(TypeError, match="check_terminal=False"):
         _qih(arm, SimpleNamespace(P=arm_terminal.P, alpha=arm_terminal.alpha), horizon=0.25)
+
+
+CLIP_TOL = 1e-6  # IPOPT/SQP bound violations are of the order of their tolerance (1e-8)
+
+
+def test_clipping_is_recorded_and_tiny(nominal):
+    clipped = [i["input_clipped"] for i in nominal.step_info]
+    assert all(0.0 <= c <= CLIP_TOL for c in clipped)

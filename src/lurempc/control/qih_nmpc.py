@@ -110,7 +110,8 @@ class QIHNMPC:
     -----
     ``law(t, x)`` returns ``ControlLaw(input=u_0)`` with ``info`` holding ``wall_time``
     and ``solve_time`` (s), ``iterations``, ``status``, ``solver``, ``fallback``,
-    ``retried``, ``cost``, ``terminal_value`` (x_NᵀPx_N) and ``alpha``. An infeasible
+    ``retried``, ``cost``, ``terminal_value`` (x_NᵀPx_N), ``alpha`` and ``input_clipped`` (how much of
+    u_0 was clipped to its bounds: a solver-tolerance excursion). An infeasible
     first problem raises :class:`InfeasibleError`.
 
     Examples
@@ -340,19 +341,22 @@ class QIHNMPC:
         plan = self._make_plan(t, res["x"], float(res["f"][0]), fallback=False)
         info = self._info(start, solve_time, iterations, status, tried, plan)
         self._prev, self._plan = (res, t), plan
-        return ControlLaw(input=self._clip(plan.u[0]), info=info)
+        return self._issue(plan, info)
 
     def _fall_back(self, t: float, w0: FloatArray, lam_x: Any, lam_g: Any, start: float,
                    solve_time: float, iterations: int, status: str, tried: list[str]) -> ControlLaw:
         plan = self._make_plan(t, w0, float("nan"), fallback=True)
         info = self._info(start, solve_time, iterations, status, tried, plan)
         self._prev, self._plan = ({"x": w0, "lam_x": lam_x, "lam_g": lam_g}, t), plan
-        return ControlLaw(input=self._clip(plan.u[0]), info=info)
+        return self._issue(plan, info)
 
-    def _clip(self, u: FloatArray) -> FloatArray:
-        """u inside its simple bounds (removes solver-tolerance excursions of ~1e-9)."""
+    def _issue(self, plan: QIHPlan, info: dict[str, Any]) -> ControlLaw:
+        """The first input of the plan, inside its simple bounds; the amount removed (a
+        solver-tolerance excursion, ~1e-9) is recorded as ``info['input_clipped']``."""
         lay, ocp = self._ocp.layout, self._ocp
-        return np.clip(u, ocp.lbw[lay.n: lay.block], ocp.ubw[lay.n: lay.block])
+        u = np.clip(plan.u[0], ocp.lbw[lay.n: lay.block], ocp.ubw[lay.n: lay.block])
+        info["input_clipped"] = float(np.abs(u - plan.u[0]).max())
+        return ControlLaw(input=u, info=info)
 
     def _raise_first(self, x: FloatArray, status: str) -> None:
         where = f"from x0={np.round(x, 6).tolist()}"
