@@ -175,28 +175,29 @@ def reproduce(settings: ReproduceSettings = ReproduceSettings(),
     step("designs (Theorems 1, 2 and Algorithm 1)")
     designs = _design(arm, settings)
     makers = _controllers(arm, designs, settings)
-    sim = dict(Q=arm.Q, R=arm.R, constraints=arm.constraints, max_step=MAX_STEP)
+
+    def run(controller: Controller, gamma: Any) -> Trajectory:
+        return simulate(arm.system, controller, arm.x0, arm.t_final, nonlinearity=gamma, Q=arm.Q, R=arm.R,
+                        constraints=arm.constraints, max_step=MAX_STEP)
+
     runs: dict[str, Trajectory] = {}
     for key, make in makers.items():
         step(f"closed loop: {LABELS[key]}")
-        runs[key] = simulate(arm.system, make(), arm.x0, arm.t_final, nonlinearity=arm.gamma, **sim)
+        runs[key] = run(make(), arm.gamma)
     robustness: dict[str, dict[str, Trajectory]] = {}
     for key in ("linear", "robust_nmpc", "offline_nmpc"):
         P = _certificate_P(key, designs, makers[key], arm)
         robustness[key] = {}
         for name, gamma in _adversaries(arm, P, settings.quick).items():
             step(f"robustness: {LABELS[key]} under {name}")
-            robustness[key][name] = simulate(arm.system, makers[key](), arm.x0, arm.t_final,
-                                             nonlinearity=gamma, **sim)
+            robustness[key][name] = run(makers[key](), gamma)
     step("closed loop: offline NMPC with the table along E_0's major axis")
-    extra = {"offline_nmpc_major_axis": simulate(arm.system, OfflineMPC(designs["offline_table_major_axis"]),
-                                                  arm.x0, arm.t_final, nonlinearity=arm.gamma, **sim)}
+    extra = {"offline_nmpc_major_axis": run(OfflineMPC(designs["offline_table_major_axis"]), arm.gamma)}
     mismatch = {"gamma = 2z": UpperEdge(arm.system.beta), "gamma = 0": LowerEdge(arm.system.beta)}
     robustness["qih_nmpc"] = {}
     for name, gamma in mismatch.items():
         step(f"model mismatch: QIH-NMPC (model sin z + z) on a plant with {name}")
-        robustness["qih_nmpc"][name] = simulate(arm.system, makers["qih_nmpc"](), arm.x0, arm.t_final,
-                                                nonlinearity=gamma, **sim)
+        robustness["qih_nmpc"][name] = run(makers["qih_nmpc"](), gamma)
     step("figures")
     from .reproduce_figures import write_figures
 

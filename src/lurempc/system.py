@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -57,7 +57,7 @@ class LureSystem:
     B: FloatArray
     G: FloatArray
     H: FloatArray
-    beta: FloatArray = field(default=None)  # type: ignore[assignment]
+    beta: FloatArray
 
     def __init__(
         self, A: ArrayLike, B: ArrayLike, G: ArrayLike, H: ArrayLike, beta: ArrayLike
