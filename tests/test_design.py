@@ -25,6 +25,9 @@ BOUNDARY_ROW_TOL = 1e-9  # rows at sampled boundary points (verified to ROW_TOL,
 THM1_ARM_LOG_DET = 10.092  # SPEC §3 (an independent re-solve); compared to its 3 decimals
 THM1_ARM_LOG_DET_TOL = 1e-3
 SHAPE_RTOL = 1e-4  # X and K of the same optimum from different τ (solver accuracy on entries)
+ROUNDING_RTOL = 1e-10  # P = αX⁻¹ recomputed in floating point
+SUP_RTOL = 1e-4  # the supremum X → 1 of the scalar example is approached to the 1e-7 margins
+GAIN_RTOL, GAIN_ATOL = 1e-3, 1e-4  # K after a change of units (K is less determined than log det X)
 INVARIANCE_RTOL = 1e-6  # xᵀPx along a simulated run, relative to α (integrator rtol 1e-8)
 ROW_SIM_TOL = 1e-6  # constraint rows along a simulated run
 
@@ -37,7 +40,7 @@ def test_arm_terminal_region_matches_paper(arm, arm_terminal):
     assert np.linalg.norm(t.P - P_PAPER) / np.linalg.norm(P_PAPER) < PAPER_REL_TOL
     assert t.certificate.ok
     assert t.certificate.decrease_margin >= STRICT_TOL and t.certificate.row_margin >= -ROW_TOL
-    np.testing.assert_allclose(t.P, t.alpha * np.linalg.inv(t.X), rtol=1e-10)
+    np.testing.assert_allclose(t.P, t.alpha * np.linalg.inv(t.X), rtol=ROUNDING_RTOL)
     _independent_check(arm.system, arm.constraints, t, Q=arm.Q, R=arm.R)
 
 
@@ -101,7 +104,7 @@ def test_scalar_plant_known_answer():
     s = lm.LureSystem([[1.0]], [[1.0]], [[0.0]], [[1.0]], beta=1.0)
     c = lm.Constraints.box(1, 1, x_max=10.0, u_max=1.0)
     d = lm.design_linear_feedback(s, c, tau=1.0)
-    assert d.X[0, 0] == pytest.approx(1.0, rel=1e-4)
+    assert d.X[0, 0] == pytest.approx(1.0, rel=SUP_RTOL)
     assert d.K[0, 0] < -1.0  # a + b K < 0
 
 
@@ -236,7 +239,7 @@ def test_designs_do_not_depend_on_state_units(arm, arm_terminal, arm_linear, sca
     term = lm.design_terminal_region(s2, c2, Si @ arm.Q @ Si, arm.R, tau=arm.tau, alpha_max=arm.alpha_max)
     assert lin.log_det - shift == pytest.approx(arm_linear.log_det, rel=UNITS_RTOL)
     assert term.log_det - shift == pytest.approx(arm_terminal.log_det, rel=UNITS_RTOL)
-    np.testing.assert_allclose(term.K @ S, arm_terminal.K, rtol=1e-3, atol=1e-4)
+    np.testing.assert_allclose(term.K @ S, arm_terminal.K, rtol=GAIN_RTOL, atol=GAIN_ATOL)
 
 
 RANDOM_SEEDS = range(8)

@@ -27,6 +27,8 @@ TERMINAL_TOL = 1e-6
 CONSTRAINT_TOL = 1e-9
 """Slack on the row values c_iᵀx + d_iᵀu ≤ 1 along a simulated run (rounding only)."""
 CLOSED_LOOP_ATOL = 1e-6
+MODEL_ATOL = 1e-7  # predict() and the NLP's states: the same RK4, the NLP solved to 1e-8
+SAME_MODEL_ATOL = 1e-8  # the same model given two ways gives the same first input (solver tolerance)
 """Closed loops of different solvers (tolerance 1e-8) on a common grid; measured 3e-8."""
 
 ZERO = lambda z: 0.0 * z  # noqa: E731  - a sector member the model does not know
@@ -78,7 +80,7 @@ def test_prediction_agrees_with_accurate_integration(arm, arm_terminal, qih):
     exact = y[4] + y[:4] @ arm_terminal.P @ y[:4]
     assert plan.cost == pytest.approx(exact, rel=COST_RTOL)
     x_model, _ = qih.predict(arm.x0, plan.u)
-    np.testing.assert_allclose(x_model, plan.x, atol=1e-7)
+    np.testing.assert_allclose(x_model, plan.x, atol=MODEL_ATOL)
 
 
 def test_first_plan_respects_bounds_and_terminal_set(arm, arm_terminal, qih):
@@ -208,7 +210,7 @@ def test_plain_numpy_function_is_a_valid_model(arm, arm_terminal, qih):
     u_lib = qih.law(0.0, arm.x0).input
     mpc = QIHNMPC(arm.system, lambda z: np.sin(z) + z, arm.constraints, arm.Q, arm.R, arm_terminal,
                   horizon=arm.qih_horizon, sample_time=arm.qih_sample_time, jit=False)
-    np.testing.assert_allclose(mpc.law(0.0, arm.x0).input, u_lib, atol=1e-8)
+    np.testing.assert_allclose(mpc.law(0.0, arm.x0).input, u_lib, atol=SAME_MODEL_ATOL)
 
 
 def test_function_without_symbolic_form_is_rejected(arm, arm_terminal):

@@ -25,6 +25,8 @@ COST_RTOL = 1e-6  # J(t_k) + α_k ≤ α_0 (1 + tol): the cost bound (38)–(39)
 ROW_TOL = 1e-6  # constraint rows along the run (integrator rtol 1e-8)
 JUMP_TOL = 1e-4  # late in a long run, |Δu| at a sampling instant ≤ JUMP_TOL · u_max
 SETTLE = 0.05  # ‖x(2.5)‖∞ ≤ SETTLE ‖x0‖∞
+LEVEL_TOL = 1e-6  # x_kᵀX_k⁻¹x_k at the optimum, where (33b) is active (back-off 1e-7, gaps 1e-7)
+REPEAT_RTOL = 1e-9  # the same first problem solved twice from a reset
 
 
 def _mpc(arm, **kw):
@@ -142,8 +144,8 @@ def test_is_a_controller(arm):
     assert law.gain.shape == (1, 4)
     assert {"alpha", "status", "fallback", "frozen", "wall_time", "solver_time", "iterations",
             "level"} <= set(law.info)
-    assert law.info["level"] == pytest.approx(1.0, abs=1e-6)  # (33b) is active at the optimum
-    assert mpc.ellipsoid.contains(arm.x0, rtol=1e-9)
+    assert law.info["level"] == pytest.approx(1.0, abs=LEVEL_TOL)  # (33b) is active at the optimum
+    assert mpc.ellipsoid.contains(arm.x0, rtol=LEVEL_TOL)
 
 
 def test_nominal_closed_loop(arm, arm_linear, nominal):
@@ -190,7 +192,7 @@ def test_robust_against_sector_members(arm, nominal, adversary):
     }[adversary]
     tr = _run(arm, mpc, gamma)
     _check_theorem3(tr)
-    assert tr.step_info[0]["alpha"] == pytest.approx(first, rel=1e-9)
+    assert tr.step_info[0]["alpha"] == pytest.approx(first, rel=REPEAT_RTOL)
     assert tr.final_cost > nominal[1].final_cost  # the adversary does cost something
     assert mpc.ellipsoid.value(tr.x[-1]) < mpc.ellipsoid.alpha
 

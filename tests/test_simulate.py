@@ -10,6 +10,7 @@ from lurempc.simulate import simulate
 
 STATE_RTOL = 1e-7  # integrator rtol 1e-8, accumulated over a few seconds
 EVENT_TOL = 1e-7  # event location, seconds
+COST_RTOL = 1e-7  # J(T) against the Lyapunov closed form (the cost is an ODE state, rtol 1e-8)
 
 
 def _linear_plant(n=2, m=1, seed=0):
@@ -42,7 +43,7 @@ def test_cost_matches_lyapunov_closed_form():
     tr = simulate(s, lm.LinearFeedback(K), x0, T, nonlinearity=lambda z: 0 * z, Q=Q, R=R)
     E = sla.expm(Acl * T)
     expected = x0 @ (W - E.T @ W @ E) @ x0
-    assert tr.final_cost == pytest.approx(expected, rel=1e-7)
+    assert tr.final_cost == pytest.approx(expected, rel=COST_RTOL)
 
 
 class _ConstantZOH:
