@@ -69,6 +69,13 @@ def positive_scalar(name: str, value: Any) -> float:
     return v
 
 
+def as_integer(name: str, value: Any, minimum: int) -> int:
+    """An integer (not a bool) ≥ ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
+        raise ArgumentError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
 def frozen(arr: FloatArray) -> FloatArray:
     """Mark an array read-only so a frozen dataclass holding it stays immutable."""
     arr.setflags(write=False)

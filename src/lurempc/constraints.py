@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_float_array, as_matrix, as_vector, frozen
+from ._validation import FloatArray, as_float_array, as_integer, as_matrix, as_vector, frozen
 from .errors import ArgumentError, DimensionError
 
 __all__ = ["Constraints"]
@@ -80,9 +80,7 @@ class Constraints:
         >>> c.r
         6
         """
-        for name, size in (("n", n), ("m", m)):
-            if isinstance(size, bool) or not isinstance(size, int | np.integer) or size < 1:
-                raise ArgumentError(f"Constraints.box: {name} must be a positive integer, got {size!r}")
+        n, m = as_integer("n", n, 1), as_integer("m", m, 1)
         rows_c: list[FloatArray] = []
         rows_d: list[FloatArray] = []
         for name, bounds, size, is_state in (("x_max", x_max, n, True), ("u_max", u_max, m, False)):

@@ -9,7 +9,7 @@ from math import pi
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_float_array, as_symmetric, as_vector, frozen, positive_scalar
+from ._validation import FloatArray, as_float_array, as_integer, as_symmetric, as_vector, frozen, positive_scalar
 from .errors import ArgumentError, DimensionError
 
 __all__ = ["Ellipsoid"]
@@ -102,12 +102,11 @@ class Ellipsoid:
 
     def _check_plane(self, i: int, j: int, n_points: int) -> None:
         for name, k in (("i", i), ("j", j)):
-            if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 0 <= k < self.n:
+            if as_integer(name, k, 0) >= self.n:
                 raise ArgumentError(f"{name} must be a state index in 0..{self.n - 1}, got {k!r}")
         if i == j:
             raise ArgumentError(f"i and j must be different coordinates, got i = j = {i}")
-        if isinstance(n_points, bool) or not isinstance(n_points, int | np.integer) or n_points < 3:
-            raise ArgumentError(f"n_points must be an integer >= 3, got {n_points!r}")
+        as_integer("n_points", n_points, 3)
 
     def __repr__(self) -> str:
         return f"Ellipsoid(n={self.n}, alpha={self.alpha:.4g}, volume={self.volume():.4g})"

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_float_array, as_symmetric, frozen, positive_scalar
+from ._validation import FloatArray, as_float_array, as_integer, as_symmetric, frozen, positive_scalar
 from .errors import ArgumentError, ArgumentTypeError, DimensionError, SectorError
 from .system import LureSystem
 
@@ -38,12 +38,6 @@ __all__ = [
 
 SWITCH_TOL = 1e-9
 """Fraction of a period by which a time just below a switching instant counts as reached."""
-
-
-def _count(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
-        raise ArgumentError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
 
 
 def _params(names: Sequence[str], *values: ArrayLike) -> list[FloatArray]:
@@ -131,7 +125,7 @@ class SinPlusIdentity(SectorNonlinearity):
     _repr_keys = ("p",)
 
     def __init__(self, p: int = 1) -> None:
-        super().__init__(np.full(_count("p", p, 1), 2.0))
+        super().__init__(np.full(as_integer("p", p, 1), 2.0))
 
     def __call__(self, z: ArrayLike) -> FloatArray:
         z_ = self._z(z)
@@ -273,7 +267,7 @@ class RandomSmooth(SectorNonlinearity):
         self, beta: ArrayLike, seed: int, *, n_terms: int = 4, max_frequency: float = 2.0, gain: float = 4.0
     ) -> None:
         super().__init__(beta)
-        self.seed, self.n_terms = _count("seed", seed, 0), _count("n_terms", n_terms, 1)
+        self.seed, self.n_terms = as_integer("seed", seed, 0), as_integer("n_terms", n_terms, 1)
         self.max_frequency = positive_scalar("max_frequency", max_frequency)
         self.gain = positive_scalar("gain", gain)
         rng = np.random.default_rng(self.seed)

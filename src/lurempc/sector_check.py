@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_float_array, frozen
+from ._validation import FloatArray, as_float_array, as_integer, frozen
 from .errors import ArgumentError, ArgumentTypeError, DimensionError, SectorError
-from .nonlinearities import SectorNonlinearity, _count
+from .nonlinearities import SectorNonlinearity
 
 __all__ = ["SECTOR_TOL", "SectorCheck", "check_sector"]
 
@@ -124,7 +124,7 @@ def check_sector(
     b = np.atleast_1d(as_float_array("beta", beta))
     if p is None:
         p = gamma.p if isinstance(gamma, SectorNonlinearity) else b.shape[0]
-    p = _count("p", p, 1)
+    p = as_integer("p", p, 1)
     if b.ndim != 1 or b.shape[0] not in (1, p):
         raise DimensionError(f"beta must be a scalar or a vector of length p={p}, got shape {b.shape}")
     b = np.broadcast_to(b, (p,)).astype(float)
@@ -136,7 +136,7 @@ def check_sector(
     if zr.shape != (2,) or not zr[0] < zr[1]:
         raise ArgumentError(f"z_range must be (low, high) with low < high, got {z_range!r}")
     lo, hi = float(zr[0]), float(zr[1])
-    grid = np.linspace(lo, hi, _count("n_points", n_points, 2))
+    grid = np.linspace(lo, hi, as_integer("n_points", n_points, 2))
     grid = np.union1d(grid, [0.0]) if lo < 0.0 < hi else grid
     Z = np.repeat(grid[:, None], p, axis=1)
     if p > 1:

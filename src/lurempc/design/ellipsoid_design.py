@@ -20,7 +20,7 @@ from ..system import LureSystem
 from . import sdp
 from .result import FeedbackDesign
 
-__all__ = ["max_volume_design", "search_tau", "check_problem", "DEFAULT_TAU_BRACKET"]
+__all__ = ["max_volume_design", "search_tau", "check_problem", "check_alpha_max", "DEFAULT_TAU_BRACKET"]
 
 DEFAULT_TAU_BRACKET = (1e-2, 1e2)
 """Default bracket of the τ search (searched on a log scale)."""
@@ -99,8 +99,8 @@ class _Candidate(NamedTuple):
     status: str
 
 
-def check_problem(system: object, constraints: object, alpha_max: float | None = None) -> None:
-    """Raise unless ``system`` is a LureSystem and ``constraints`` fit it; α_max above the margin."""
+def check_problem(system: object, constraints: object) -> None:
+    """Raise unless ``system`` is a LureSystem and ``constraints`` fit it."""
     if not isinstance(system, LureSystem):
         raise ArgumentTypeError(f"system must be a LureSystem, got {type(system).__name__}")
     if not isinstance(constraints, Constraints):
@@ -108,8 +108,16 @@ def check_problem(system: object, constraints: object, alpha_max: float | None =
             f"constraints must be a Constraints object (e.g. Constraints.box(...)), got {type(constraints).__name__}"
         )
     constraints.check_dimensions(system.n, system.m)
-    if alpha_max is not None and alpha_max <= 10.0 * SOLVE_MARGIN:
+
+
+def check_alpha_max(alpha_max: float | None) -> float | None:
+    """``alpha_max`` as a float (None stays None), above the solver's margin on α."""
+    if alpha_max is None:
+        return None
+    amax = positive_scalar("alpha_max", alpha_max)
+    if amax <= 10.0 * SOLVE_MARGIN:
         raise ArgumentError(f"alpha_max must exceed the solver margin 10 * {SOLVE_MARGIN:g}, got {alpha_max!r}")
+    return amax
 
 
 def _symmetric(M: FloatArray) -> FloatArray:

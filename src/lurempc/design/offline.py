@@ -24,14 +24,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import lmi
-from .._validation import FloatArray, as_matrix, as_symmetric, as_vector, positive_scalar
+from .._validation import FloatArray, as_integer, as_matrix, as_symmetric, as_vector, positive_scalar
 from ..certify import certify
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
 from ..errors import ArgumentError, DimensionError, OutsideRegionError
 from ..system import LureSystem
 from . import sdp
-from .ellipsoid_design import check_problem, max_volume_design
+from .ellipsoid_design import check_alpha_max, check_problem, max_volume_design
 from .table import BOUNDARY_RTOL, LookupTable, _alpha_shape, bisect_index
 
 __all__ = ["LookupTable", "design_offline_table", "bisect_index", "BOUNDARY_RTOL", "FIRST_POINT_FRACTION"]
@@ -140,9 +140,7 @@ def design_offline_table(
     t0 = time.perf_counter()
     check_problem(system, constraints)
     n = system.n
-    if isinstance(n_ellipsoids, bool) or not isinstance(n_ellipsoids, (int, np.integer)) or n_ellipsoids < 1:
-        raise ArgumentError(f"n_ellipsoids must be an integer >= 1, got {n_ellipsoids!r}")
-    N = int(n_ellipsoids)
+    N = as_integer("n_ellipsoids", n_ellipsoids, 1)
     if points is not None and direction is not None:
         raise ArgumentError("pass either points= (all x_j) or direction= (the default schedule), not both")
     user_points = None
@@ -156,7 +154,7 @@ def design_offline_table(
     tau_ = positive_scalar("tau", tau)
     Q_ = as_symmetric("Q", Q, n, definite="psd")
     R_ = as_symmetric("R", R, system.m, definite="pd")
-    amax = None if alpha_max is None else positive_scalar("alpha_max", alpha_max)
+    amax = check_alpha_max(alpha_max)
     Qh, Rh = lmi.symmetric_sqrt(Q_), lmi.symmetric_sqrt(R_)
 
     outer = max_volume_design(system, constraints, tau=tau_, theorem="Algorithm 1, j=0 (problem 31)",

@@ -11,7 +11,7 @@ from .._validation import as_symmetric, positive_scalar
 from ..constraints import Constraints
 from ..errors import ArgumentError
 from ..system import LureSystem
-from .ellipsoid_design import DEFAULT_TAU_BRACKET, check_problem, max_volume_design, search_tau
+from .ellipsoid_design import DEFAULT_TAU_BRACKET, check_alpha_max, check_problem, max_volume_design, search_tau
 from .result import FeedbackDesign
 
 __all__ = ["design_terminal_region"]
@@ -81,8 +81,7 @@ def design_terminal_region(
     check_problem(system, constraints)
     Q_ = as_symmetric("Q", Q, system.n, definite="psd")
     R_ = as_symmetric("R", R, system.m, definite="pd")
-    amax = None if alpha_max is None else positive_scalar("alpha_max", alpha_max)
-    check_problem(system, constraints, amax)
+    amax = check_alpha_max(alpha_max)
     Qh, Rh = lmi.symmetric_sqrt(Q_), lmi.symmetric_sqrt(R_)
 
     def design_at(t: float) -> FeedbackDesign:
