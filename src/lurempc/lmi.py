@@ -51,17 +51,13 @@ def _bmat(blocks: list[list[Expr]]) -> Expr:
     return 0.5 * (M + M.T)
 
 
-def _scalar_times(s: Expr, M: FloatArray) -> Expr:
-    return s * M
-
-
 def _sector_blocks(system: LureSystem, X: Expr, Y: Expr, alpha: Expr, tau: float) -> tuple[Expr, Expr, Expr]:
     """S, N and the (2,2) block ατI of (9) and (26) (SPEC §2)."""
     A, B, G, H = system.A, system.B, system.G, system.H
     beta = np.diag(system.beta)
     S = -(A @ X + X @ A.T + B @ Y + Y.T @ B.T)
-    N = -(_scalar_times(alpha, G) + (tau / 2.0) * (X @ H.T @ beta.T))
-    T = _scalar_times(alpha * tau, np.eye(system.p))
+    N = -(alpha * G + (tau / 2.0) * (X @ H.T @ beta.T))
+    T = alpha * tau * np.eye(system.p)
     return S, N, T
 
 
@@ -107,8 +103,8 @@ def cost_decrease(
         [
             [S, N, XQ, YR],
             [N.T, T, Z((p, n)), Z((p, m))],
-            [XQ.T, Z((n, p)), _scalar_times(alpha, np.eye(n)), Z((n, m))],
-            [YR.T, Z((m, p)), Z((m, n)), _scalar_times(alpha, np.eye(m))],
+            [XQ.T, Z((n, p)), alpha * np.eye(n), Z((n, m))],
+            [YR.T, Z((m, p)), Z((m, n)), alpha * np.eye(m)],
         ]
     )
 
