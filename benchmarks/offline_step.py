@@ -52,8 +52,7 @@ def robust_step_times(arm) -> tuple[np.ndarray, str]:
         from lurempc.control.robust_mpc import RobustMPC
     except ImportError:
         return _cvxpy_stand_in(arm), "one CVXPY re-solve of (33) (stand-in: RobustMPC not importable)"
-    ctrl = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau,
-                     sample_time=arm.robust_sample_time)
+    ctrl = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, sample_time=arm.robust_sample_time)
     tr = simulate(arm.system, ctrl, arm.x0, arm.t_final, nonlinearity=arm.gamma, Q=arm.Q, R=arm.R)
     solved = np.array([info.get("status") != "frozen" for info in tr.step_info])
     return tr.compute_times[solved], f"RobustMPC.law, {int(solved.sum())} solved steps of {len(solved)}"
@@ -61,8 +60,9 @@ def robust_step_times(arm) -> tuple[np.ndarray, str]:
 
 def _cvxpy_stand_in(arm, repeats: int = 20) -> np.ndarray:
     Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
-    lp = sdp.build_problem(arm.system, arm.constraints, tau=arm.tau, objective="min_alpha",
-                           Q_half=Qh, R_half=Rh, with_point=True)
+    lp = sdp.build_problem(
+        arm.system, arm.constraints, tau=arm.tau, objective="min_alpha", Q_half=Qh, R_half=Rh, with_point=True
+    )
     out = []
     for s in np.linspace(1.0, 0.2, repeats):
         lp.point.value = s * np.asarray(arm.x0)  # type: ignore[union-attr]
@@ -78,8 +78,9 @@ def main() -> None:
     args = ap.parse_args()
     arm = lm.examples.flexible_link_arm()
     t0 = time.perf_counter()
-    table = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau,
-                                 n_ellipsoids=arm.n_ellipsoids, alpha_max=arm.alpha_max)
+    table = design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=arm.n_ellipsoids, alpha_max=arm.alpha_max
+    )
     design_s = time.perf_counter() - t0
     states = _states_in_outer(table, args.calls, np.random.default_rng(0))
     offline_step_times(table, states[:1000])  # warm-up
@@ -87,8 +88,10 @@ def main() -> None:
     rob, what = robust_step_times(arm)
     off_us, rob_us = 1e6 * np.median(off), 1e6 * np.median(rob)
     print(f"Algorithm 1 design (N = {table.n_ellipsoids}): {design_s:.3f} s")
-    print(f"offline look-up (OfflineMPC.law), median of {len(off)}: {off_us:.2f} µs "
-          f"(p90 {1e6 * np.quantile(off, 0.9):.2f} µs)")
+    print(
+        f"offline look-up (OfflineMPC.law), median of {len(off)}: {off_us:.2f} µs "
+        f"(p90 {1e6 * np.quantile(off, 0.9):.2f} µs)"
+    )
     print(f"robust NMPC step ({what}), median of {len(rob)}: {rob_us:.1f} µs")
     print(f"ratio robust / offline: {rob_us / off_us:.0f}x")
 

@@ -44,12 +44,14 @@ def naive_step(arm: lm.examples.FlexibleLinkArm, tau: float, x: np.ndarray) -> f
     beta = np.diag(s.beta)
     S = -(s.A @ X + X @ s.A.T + s.B @ Y + Y.T @ s.B.T)
     N = -(a * s.G + (tau / 2) * X @ s.H.T @ beta.T)
-    M = cp.bmat([
-        [S, N, X @ Qh, Y.T @ Rh],
-        [N.T, a * tau * np.eye(p), np.zeros((p, n)), np.zeros((p, m))],
-        [Qh @ X, np.zeros((n, p)), a * np.eye(n), np.zeros((n, m))],
-        [Rh @ Y, np.zeros((m, p)), np.zeros((m, n)), a * np.eye(m)],
-    ])
+    M = cp.bmat(
+        [
+            [S, N, X @ Qh, Y.T @ Rh],
+            [N.T, a * tau * np.eye(p), np.zeros((p, n)), np.zeros((p, m))],
+            [Qh @ X, np.zeros((n, p)), a * np.eye(n), np.zeros((n, m))],
+            [Rh @ Y, np.zeros((m, p)), np.zeros((m, n)), a * np.eye(m)],
+        ]
+    )
     cons = [0.5 * (M + M.T) >> eps * np.eye(2 * n + p + m), a >= eps, X >> eps * np.eye(n)]
     for ci, di in zip(*c.lmi_rows(), strict=True):
         v = cp.reshape(ci @ X + di @ Y, (1, n), order="C")
@@ -72,16 +74,20 @@ def main() -> None:
     arm = lm.examples.flexible_link_arm()
     tau, T = arm.tau, arm.robust_sample_time
     mpc = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=tau, sample_time=T)
-    tr = simulate(arm.system, mpc, arm.x0, arm.t_final, nonlinearity=arm.gamma,
-                  Q=arm.Q, R=arm.R, constraints=arm.constraints)
+    tr = simulate(
+        arm.system, mpc, arm.x0, arm.t_final, nonlinearity=arm.gamma, Q=arm.Q, R=arm.R, constraints=arm.constraints
+    )
     states = [tr.x[np.flatnonzero(tr.t == t)[-1]] for t in tr.law_times]
     solved = [i["status"] != "frozen" for i in tr.step_info]
-    print(f"closed loop: {len(states)} samples, {sum(solved)} solves, {len(states) - sum(solved)} frozen, "
-          f"{tr.fallbacks} fallbacks, J(2.5) = {tr.final_cost:.4f}, max row value = {tr.max_constraint:.4f}")
+    print(
+        f"closed loop: {len(states)} samples, {sum(solved)} solves, {len(states) - sum(solved)} frozen, "
+        f"{tr.fallbacks} fallbacks, J(2.5) = {tr.final_cost:.4f}, max row value = {tr.max_constraint:.4f}"
+    )
 
     Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
-    lp = sdp.build_problem(arm.system, arm.constraints, tau=tau, objective="min_alpha",
-                           Q_half=Qh, R_half=Rh, with_point=True)
+    lp = sdp.build_problem(
+        arm.system, arm.constraints, tau=tau, objective="min_alpha", Q_half=Qh, R_half=Rh, with_point=True
+    )
     times: dict[str, list[float]] = {"naive": [], "param": [], "library": []}
     worst_alpha_gap = 0.0
     for _ in range(args.repeats):
@@ -109,16 +115,20 @@ def main() -> None:
     print(f"\nper-step time over {len(times['naive'])} solves ({args.repeats} sweeps), milliseconds")
     print(f"{'approach':<44}{'median':>9}{'p90':>9}{'ratio':>9}")
     lib_med = np.median(times["library"])
-    labels = {"naive": "(a) naive: rebuild CVXPY problem, Clarabel", "param": "(c) CVXPY parameter re-solve",
-              "library": "(b) RobustMPC.law (direct Clarabel)"}
+    labels = {
+        "naive": "(a) naive: rebuild CVXPY problem, Clarabel",
+        "param": "(c) CVXPY parameter re-solve",
+        "library": "(b) RobustMPC.law (direct Clarabel)",
+    }
     for key in ("naive", "param", "library"):
         v = 1e3 * np.array(times[key])
-        print(f"{labels[key]:<44}{np.median(v):9.2f}{np.percentile(v, 90):9.2f}"
-              f"{np.median(times[key]) / lib_med:9.1f}x")
+        print(f"{labels[key]:<44}{np.median(v):9.2f}{np.percentile(v, 90):9.2f}{np.median(times[key]) / lib_med:9.1f}x")
     ratio = np.median(times["naive"]) / lib_med
     p90_ratio = np.percentile(times["naive"], 90) / np.percentile(times["library"], 90)
-    print(f"\nnaive / library: {ratio:.1f}x at the median, {p90_ratio:.1f}x at p90; "
-          f"largest relative difference of alpha_k: {worst_alpha_gap:.1e}")
+    print(
+        f"\nnaive / library: {ratio:.1f}x at the median, {p90_ratio:.1f}x at p90; "
+        f"largest relative difference of alpha_k: {worst_alpha_gap:.1e}"
+    )
 
 
 if __name__ == "__main__":

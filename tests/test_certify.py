@@ -5,7 +5,8 @@ import pytest
 
 import lurempc as lm
 from lurempc.certify import ROW_TOL, STRICT_TOL, certify, row_values
-from lurempc.design.ellipsoid_design import ROW_SAFETY, _restore_rows
+from lurempc.design._ellipsoid_design import ROW_SAFETY
+from lurempc.design._ellipsoid_design import restore_rows as _restore_rows
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +43,7 @@ def test_inclusion_and_nesting(arm, design):
     X = design.X
     ok = certify(arm.system, arm.constraints, X, design.K, design.alpha, design.tau, point=0.99 * b, X_outer=X)
     assert ok.ok
-    out = certify(arm.system, arm.constraints, X, design.K, design.alpha, design.tau, point=1.01 * b,
-                  X_outer=0.99 * X)
+    out = certify(arm.system, arm.constraints, X, design.K, design.alpha, design.tau, point=1.01 * b, X_outer=0.99 * X)
     assert set(out.failures()) >= {"inclusion_margin", "nesting_margin"}
 
 

@@ -6,7 +6,7 @@ import scipy.linalg as sla
 
 import lurempc as lm
 from lurempc.certify import ROW_TOL, STRICT_TOL
-from lurempc.design import ellipsoid_design
+from lurempc.design import _ellipsoid_design as ellipsoid_design
 from lurempc.simulate import simulate
 
 from .conftest import SOLVER_RTOL
@@ -128,7 +128,10 @@ def _random_plant(seed):
     g = np.random.default_rng(seed)
     n, m, p = int(g.integers(2, 4)), int(g.integers(1, 3)), int(g.integers(1, 3))
     s = lm.LureSystem(
-        g.normal(size=(n, n)), g.normal(size=(n, m)), g.normal(size=(n, p)), g.normal(size=(p, n)),
+        g.normal(size=(n, n)),
+        g.normal(size=(n, m)),
+        g.normal(size=(n, p)),
+        g.normal(size=(p, n)),
         beta=g.uniform(0.5, 2.0, size=p),
     )
     c = lm.Constraints.box(n, m, x_max=g.uniform(1.0, 3.0, size=n), u_max=g.uniform(1.0, 2.0, size=m))
@@ -166,13 +169,18 @@ def test_random_plants_boundary_points_stay_inside(seed, theorem):
     except (lm.InfeasibleError, lm.VerificationError, lm.SolverError) as exc:
         pytest.skip(f"no design returned for this random plant: {type(exc).__name__}")
     assert d.certificate.ok
-    _independent_check(s, c, d, Q=None if theorem == "Theorem 1" else 0.1 * np.eye(s.n),
-                       R=None if theorem == "Theorem 1" else 0.1 * np.eye(s.m))
+    _independent_check(
+        s,
+        c,
+        d,
+        Q=None if theorem == "Theorem 1" else 0.1 * np.eye(s.n),
+        R=None if theorem == "Theorem 1" else 0.1 * np.eye(s.m),
+    )
     e = d.ellipsoid
     for direction in g.normal(size=(3, s.n)):
         x0 = e.boundary_point(direction)
         for name, gamma in _sector_members(s, d.P).items():
-            tr = simulate(s, d.controller(), x0, 3.0, nonlinearity=gamma, constraints=c)
+            tr = simulate(s, lm.LinearFeedback.from_design(d), x0, 3.0, nonlinearity=gamma, constraints=c)
             V = e.value(tr.x)
             assert V.max() <= e.alpha * (1 + INVARIANCE_RTOL), name
             assert np.all(np.diff(V) <= INVARIANCE_RTOL * e.alpha), name
@@ -190,8 +198,8 @@ def test_not_stabilisable_raises_infeasible():
 def test_wrong_solution_is_never_returned(arm, monkeypatch):
     real = ellipsoid_design.sdp.values
 
-    def corrupted(lp):
-        X, K, alpha = real(lp)
+    def corrupted(lp, **kwargs):
+        X, K, alpha = real(lp, **kwargs)
         return X, 3.0 * K, alpha
 
     monkeypatch.setattr(ellipsoid_design.sdp, "values", corrupted)
@@ -225,8 +233,9 @@ def test_constraints_must_match_system(arm):
 UNITS_RTOL = 1e-6  # log det X after undoing a change of units, relative (solver accuracy)
 
 
-@pytest.mark.parametrize("scales", [[180 / np.pi] * 4, [180 / np.pi, 1.0, 180 / np.pi, 1.0], [1e3] * 4,
-                                    [1e-2, 1e1, 1e-3, 1.0]])
+@pytest.mark.parametrize(
+    "scales", [[180 / np.pi] * 4, [180 / np.pi, 1.0, 180 / np.pi, 1.0], [1e3] * 4, [1e-2, 1e1, 1e-3, 1.0]]
+)
 def test_designs_do_not_depend_on_state_units(arm, arm_terminal, arm_linear, scales):
     """x̃ = S x (e.g. degrees): the same ellipsoid, log det X̃ = log det X + 2 log det S."""
     S = np.diag(scales)
@@ -270,8 +279,10 @@ def test_mixed_state_input_row_holds_along_the_law():
     F = np.array([[1.0, 0.0], [-1.0, 0.0], [0.5, 0.0], [-0.5, 0.0]])
     E = np.array([[0.0], [0.0], [1.0], [-1.0]])
     c = lm.Constraints.from_polytope(F, E, [1.0, 1.0, 0.8, 0.8])  # |x1| ≤ 1, |x1/2 + u| ≤ 0.8
-    for d in (lm.design_linear_feedback(s, c),
-              lm.design_terminal_region(s, c, np.eye(2), np.eye(1), tau=1.0, alpha_max=10.0)):
+    for d in (
+        lm.design_linear_feedback(s, c),
+        lm.design_terminal_region(s, c, np.eye(2), np.eye(1), tau=1.0, alpha_max=10.0),
+    ):
         _independent_check(s, c, d)
 
 
@@ -283,6 +294,8 @@ def test_theorem1_bad_tau_and_theorem2_failures(arm, monkeypatch):
         lm.design_terminal_region(s, lm.Constraints.box(1, 1, x_max=1.0, u_max=1.0), [[1.0]], [[1.0]], tau=1.0)
     assert "infeasible" in info.value.status
     real = ellipsoid_design.sdp.values
-    monkeypatch.setattr(ellipsoid_design.sdp, "values", lambda lp: (lambda X, K, a: (X, 3.0 * K, a))(*real(lp)))
+    monkeypatch.setattr(
+        ellipsoid_design.sdp, "values", lambda lp, **kw: (lambda X, K, a: (X, 3.0 * K, a))(*real(lp, **kw))
+    )
     with pytest.raises(lm.VerificationError):
         lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, alpha_max=5.0)

@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from lurempc.design.offline import LookupTable, design_offline_table
+from lurempc import LookupTable, design_offline_table
 from lurempc.export_c import c_sources
 
 C_PARITY_TOL = 1e-12  # u from C vs NumPy (different summation order only)
@@ -48,8 +48,9 @@ int main(void)
 
 @pytest.fixture(scope="module")
 def table(arm) -> LookupTable:
-    return design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau,
-                                n_ellipsoids=arm.n_ellipsoids, alpha_max=arm.alpha_max)
+    return design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=arm.n_ellipsoids, alpha_max=arm.alpha_max
+    )
 
 
 def _states(table, rng):
@@ -64,8 +65,13 @@ def _compile(tmp_path, table, driver=DRIVER):
     h, c = table.to_c(tmp_path / "arm_table.c")
     (tmp_path / "driver.c").write_text(driver, encoding="ascii")
     exe = tmp_path / "driver"
-    subprocess.run([COMPILER, *C_FLAGS, "-o", str(exe), str(c), str(tmp_path / "driver.c")],
-                   check=True, capture_output=True, text=True, cwd=tmp_path)
+    subprocess.run(
+        [COMPILER, *C_FLAGS, "-o", str(exe), str(c), str(tmp_path / "driver.c")],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
     return exe
 
 
@@ -98,8 +104,13 @@ def test_c_rejects_a_nan_state(table, tmp_path):
 def test_prefixed_export_compiles_alone(table, tmp_path):
     h, c = table.to_c(tmp_path / "ctrl.h", prefix="arm_ctrl")
     assert (h.name, c.name) == ("ctrl.h", "ctrl.c")
-    subprocess.run([COMPILER, *C_FLAGS, "-c", "-o", str(tmp_path / "ctrl.o"), str(c)],
-                   check=True, capture_output=True, text=True, cwd=tmp_path)
+    subprocess.run(
+        [COMPILER, *C_FLAGS, "-c", "-o", str(tmp_path / "ctrl.o"), str(c)],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
 
 
 def test_source_is_dependency_free(table):

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import lurempc as lm
+import lurempc.sector_check as sc
 from lurempc import nonlinearities as nl
 
 MEMBER_TOL = 1e-12  # sector inequality on random points, relative to 1 + β_i z_i²
@@ -65,7 +66,7 @@ def test_switching_member_lies_in_its_sector(beta, t, period, data):
 
 @pytest.mark.parametrize("gamma", _static_members([2.0, 0.5]), ids=repr)
 def test_check_sector_accepts_every_static_member(gamma):
-    result = nl.check_sector(gamma)
+    result = sc.check_sector(gamma)
     assert result.ok and result.message == ""
     assert result.n_points > 1001  # grid + 0 + random points for p = 2
 
@@ -117,7 +118,7 @@ def test_time_or_state_dependent_members_refuse_call_and_symbolic(arm):
         with pytest.raises(TypeError, match="no symbolic form"):
             g.symbolic(ca.SX.sym("z", 1))
         with pytest.raises(TypeError, match="function of z"):
-            nl.check_sector(g)
+            sc.check_sector(g)
 
 
 # --- worst case --------------------------------------------------------------------------
@@ -202,13 +203,13 @@ def test_random_smooth_is_reproducible_and_varied():
 
 
 def test_check_sector_passes_the_papers_nonlinearity():
-    result = nl.check_sector(lambda z: np.sin(z) + z, 2.0)
-    assert result.ok and result.margin >= -nl.SECTOR_TOL
+    result = sc.check_sector(lambda z: np.sin(z) + z, 2.0)
+    assert result.ok and result.margin >= -sc.SECTOR_TOL
 
 
 def test_check_sector_message_names_the_worst_point():
     with pytest.raises(lm.SectorError) as err:
-        nl.check_sector(lambda z: 2.3 * z, 2.0, z_range=(0.0, 1.0), n_points=2)
+        sc.check_sector(lambda z: 2.3 * z, 2.0, z_range=(0.0, 1.0), n_points=2)
     expected = "gamma(z) = 2.3 at z = 1 is above beta*z = 2: the function leaves the sector [0, 2]"
     assert str(err.value) == expected
 
@@ -225,31 +226,31 @@ def test_check_sector_message_names_the_worst_point():
 )
 def test_check_sector_catches_functions_outside_the_sector(gamma, beta, expected):
     with pytest.raises(lm.SectorError, match=expected):
-        nl.check_sector(gamma, beta)
-    result = nl.check_sector(gamma, beta, check=False)
+        sc.check_sector(gamma, beta)
+    result = sc.check_sector(gamma, beta, check=False)
     assert not result.ok and result.margin < 0.0
     np.testing.assert_array_equal(result.gamma, gamma(result.z))
 
 
 def test_check_sector_input_errors():
     with pytest.raises(lm.DimensionError, match=r"shape \(1,\).*got shape \(\)"):
-        nl.check_sector(lambda z: float(z[0]), 2.0)
+        sc.check_sector(lambda z: float(z[0]), 2.0)
     with pytest.raises(lm.DimensionError, match=r"shape \(2,\)"):
-        nl.check_sector(lambda z: z[:1], [1.0, 1.0])
+        sc.check_sector(lambda z: z[:1], [1.0, 1.0])
     with pytest.raises(lm.DimensionError, match="length p=3"):
-        nl.check_sector(lambda z: z, [1.0, 1.0], p=3)
+        sc.check_sector(lambda z: z, [1.0, 1.0], p=3)
     with pytest.raises(lm.SectorError, match="not finite"):
-        nl.check_sector(lambda z: np.full_like(z, np.inf), 2.0)
+        sc.check_sector(lambda z: np.full_like(z, np.inf), 2.0)
     with pytest.raises(lm.SectorError, match="beta must be > 0"):
-        nl.check_sector(lambda z: z, 0.0)
+        sc.check_sector(lambda z: z, 0.0)
     with pytest.raises(ValueError, match="pass beta"):
-        nl.check_sector(lambda z: z)
+        sc.check_sector(lambda z: z)
     with pytest.raises(ValueError, match="z_range"):
-        nl.check_sector(lambda z: z, 1.0, z_range=(1.0, -1.0))
+        sc.check_sector(lambda z: z, 1.0, z_range=(1.0, -1.0))
     with pytest.raises(ValueError, match="n_points"):
-        nl.check_sector(lambda z: z, 1.0, n_points=1)
+        sc.check_sector(lambda z: z, 1.0, n_points=1)
     with pytest.raises(TypeError, match="function of z"):
-        nl.check_sector("sin", 1.0)
+        sc.check_sector("sin", 1.0)
 
 
 # --- validation --------------------------------------------------------------------------

@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 import lurempc as lm
-from lurempc.certify import ROW_TOL, STRICT_TOL
+from lurempc import LookupTable, design_offline_table
+from lurempc.certify import BOUNDARY_RTOL, ROW_TOL, STRICT_TOL
 from lurempc.control.base import Controller
 from lurempc.control.offline_mpc import EXIT_RTOL, OfflineMPC
-from lurempc.design.offline import BOUNDARY_RTOL, FIRST_POINT_FRACTION, LookupTable, design_offline_table
+from lurempc.design.offline import FIRST_POINT_FRACTION
 from lurempc.errors import DimensionError, InfeasibleError, OutsideRegionError, SolverError
 from lurempc.nonlinearities import LowerEdge, Switching, UpperEdge, WorstCase
 from lurempc.simulate import simulate
@@ -20,20 +21,37 @@ N_RANDOM_STATES = 400
 
 @pytest.fixture(scope="module")
 def table(arm) -> LookupTable:
-    return design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau,
-                                n_ellipsoids=arm.n_ellipsoids, alpha_max=arm.alpha_max)
+    return design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=arm.n_ellipsoids, alpha_max=arm.alpha_max
+    )
 
 
 @pytest.fixture(scope="module")
 def nominal(arm, table):
-    return simulate(arm.system, OfflineMPC(table), arm.x0, arm.t_final, nonlinearity=arm.gamma,
-                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+    return simulate(
+        arm.system,
+        OfflineMPC(table),
+        arm.x0,
+        arm.t_final,
+        nonlinearity=arm.gamma,
+        Q=arm.Q,
+        R=arm.R,
+        constraints=arm.constraints,
+    )
 
 
 @pytest.fixture(scope="module")
 def linear_run(arm, arm_linear):
-    return simulate(arm.system, arm_linear.controller(), arm.x0, arm.t_final, nonlinearity=arm.gamma,
-                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+    return simulate(
+        arm.system,
+        lm.LinearFeedback.from_design(arm_linear),
+        arm.x0,
+        arm.t_final,
+        nonlinearity=arm.gamma,
+        Q=arm.Q,
+        R=arm.R,
+        constraints=arm.constraints,
+    )
 
 
 def _states_in(e: lm.Ellipsoid, rng, k: int) -> np.ndarray:
@@ -101,12 +119,14 @@ def test_gains_grow_as_the_ellipsoids_shrink(table):
 
 def test_direction_and_points_are_honoured(arm):
     d = np.array([1.0, 0.0, 0.0, 0.0])
-    t = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
-                             direction=d, alpha_max=arm.alpha_max)
+    t = design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3, direction=d, alpha_max=arm.alpha_max
+    )
     assert np.all(t.points[:, 1:] == 0.0) and t.points[0, 0] > 0.0
     pts = 0.5 * t.points
-    u = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
-                             points=pts, alpha_max=arm.alpha_max)
+    u = design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3, points=pts, alpha_max=arm.alpha_max
+    )
     np.testing.assert_array_equal(u.points, pts)
     assert u.alpha[1] < t.alpha[1]  # a point closer to the origin needs a smaller α
 
@@ -121,13 +141,15 @@ def test_single_ellipsoid_table(arm):
 
 
 def test_a_point_outside_the_previous_ellipsoid_is_rejected_naming_j(arm):
-    t = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
-                             alpha_max=arm.alpha_max)
+    t = design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3, alpha_max=arm.alpha_max
+    )
     pts = np.array(t.points)
     pts[1] = 10.0 * pts[0]
     with pytest.raises(OutsideRegionError, match=r"j=2"):
-        design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
-                             points=pts, alpha_max=arm.alpha_max)
+        design_offline_table(
+            arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3, points=pts, alpha_max=arm.alpha_max
+        )
 
 
 @pytest.mark.filterwarnings("ignore:Solution may be inaccurate")
@@ -139,13 +161,14 @@ def test_infeasible_step_raises_naming_j(arm, arm_terminal):
     """
     x1 = (1.0 - 1e-12) * arm_terminal.ellipsoid.boundary_point(arm.x0)
     with pytest.raises((InfeasibleError, SolverError), match=r"j=1"):
-        design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=2,
-                             points=[x1], alpha_max=arm.alpha_max)
+        design_offline_table(
+            arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=2, points=[x1], alpha_max=arm.alpha_max
+        )
 
 
-def test_infeasible_outer_problem_names_j0():
+def test_unstabilizable_plant_is_named_before_any_solve():
     s = lm.LureSystem([[1.0]], [[0.0]], [[1.0]], [[1.0]], beta=1.0)  # unstable, no actuation
-    with pytest.raises(InfeasibleError, match=r"j=0"):
+    with pytest.raises(InfeasibleError, match=r"Algorithm 1: the plant is not stabilizable: the mode λ = 1"):
         design_offline_table(s, lm.Constraints.box(1, 1, x_max=1.0, u_max=1.0), [[1.0]], [[1.0]], tau=1.0)
 
 
@@ -172,8 +195,17 @@ def test_constructor_rejects_an_unverified_table(table):
     P = np.array(table.P)
     P[3] *= 0.5  # E_3 twice as large: no longer inside E_2
     with pytest.raises(lm.VerificationError, match=r"j=3"):
-        LookupTable(table.system, table.constraints, P=P, K=table.K, alpha=table.alpha,
-                    points=table.points, tau=table.tau, Q=table.Q, R=table.R)
+        LookupTable(
+            table.system,
+            table.constraints,
+            P=P,
+            K=table.K,
+            alpha=table.alpha,
+            points=table.points,
+            tau=table.tau,
+            Q=table.Q,
+            R=table.R,
+        )
 
 
 # -- the look-up (eq. 43) ------------------------------------------------------------------
@@ -270,8 +302,16 @@ def test_offline_beats_the_linear_law(nominal, linear_run):
 
 
 def test_sampled_offline_mpc_keeps_constraints(arm, table):
-    tr = simulate(arm.system, OfflineMPC(table, sample_time=arm.robust_sample_time), arm.x0, arm.t_final,
-                  nonlinearity=arm.gamma, Q=arm.Q, R=arm.R, constraints=arm.constraints)
+    tr = simulate(
+        arm.system,
+        OfflineMPC(table, sample_time=arm.robust_sample_time),
+        arm.x0,
+        arm.t_final,
+        nonlinearity=arm.gamma,
+        Q=arm.Q,
+        R=arm.R,
+        constraints=arm.constraints,
+    )
     assert tr.max_constraint <= 1.0 + RUN_ROW_TOL
     idx = _indices(tr)
     assert idx == sorted(idx) and idx[-1] == table.n_ellipsoids - 1
@@ -313,8 +353,16 @@ def test_robust_under_sector_members(arm, table, adversary, sample_time, rng):
     E0 = table.ellipsoid(0)
     starts = [arm.x0] + [FIRST_POINT_FRACTION * E0.boundary_point(d) for d in rng.normal(size=(3, 4))]
     for x0 in starts:
-        tr = simulate(arm.system, OfflineMPC(table, sample_time=sample_time), x0, arm.t_final,
-                      nonlinearity=gamma, Q=arm.Q, R=arm.R, constraints=arm.constraints)
+        tr = simulate(
+            arm.system,
+            OfflineMPC(table, sample_time=sample_time),
+            x0,
+            arm.t_final,
+            nonlinearity=gamma,
+            Q=arm.Q,
+            R=arm.R,
+            constraints=arm.constraints,
+        )
         assert tr.max_constraint <= 1.0 + RUN_ROW_TOL
         idx = _indices(tr)
         assert idx == sorted(idx) and not any(i["restarted"] for i in tr.step_info)
@@ -324,8 +372,10 @@ def test_robust_under_sector_members(arm, table, adversary, sample_time, rng):
 
 def test_leaving_the_table_is_detected_in_continuous_mode(arm, arm_terminal):
     """A plant outside the sector (γ = −20 z) leaves E_0: the run stops with a typed error."""
-    table = design_offline_table(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3,
-                                 alpha_max=arm.alpha_max)
+    table = design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, n_ellipsoids=3, alpha_max=arm.alpha_max
+    )
     with pytest.raises(OutsideRegionError, match="outside the outer ellipsoid"):
-        simulate(arm.system, OfflineMPC(table), arm.x0, 5.0, nonlinearity=lambda z: -20.0 * z,
-                 constraints=arm.constraints)
+        simulate(
+            arm.system, OfflineMPC(table), arm.x0, 5.0, nonlinearity=lambda z: -20.0 * z, constraints=arm.constraints
+        )

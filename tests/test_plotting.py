@@ -54,9 +54,18 @@ def synthetic(x, *, max_constraint=None):
     x = np.asarray(x, dtype=float)
     T = len(x)
     z = np.zeros(0)
-    return Trajectory(t=np.arange(T, dtype=float), x=x, u=np.zeros((T, 1)), cost=np.arange(T, dtype=float),
-                      sample_times=z, event_times=z, law_times=z, compute_times=z, step_info=(),
-                      max_constraint=max_constraint)
+    return Trajectory(
+        t=np.arange(T, dtype=float),
+        x=x,
+        u=np.zeros((T, 1)),
+        cost=np.arange(T, dtype=float),
+        sample_times=z,
+        event_times=z,
+        law_times=z,
+        compute_times=z,
+        step_info=(),
+        max_constraint=max_constraint,
+    )
 
 
 def is_grey(color) -> bool:
@@ -181,8 +190,15 @@ def test_projection_contains_runs_of_the_ellipsoid_but_slice_does_not(rng):
 
 
 def test_plane_constraint_lines_only_for_rows_in_the_plane():
-    C = [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.5], [0.5, 0.0, 0.5],  # in the (x1, x3) plane
-         [0.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 0.0]]  # involve x2, or u
+    C = [
+        [1.0, 0.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, 0.0, 0.5],
+        [0.5, 0.0, 0.5],  # in the (x1, x3) plane
+        [0.0, 1.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ]  # involve x2, or u
     D = [[0.0]] * 6 + [[1.0]]
     cons = lm.Constraints(C, D)
     art = pl.plot_ellipsoids({"E": E3}, constraints=cons)

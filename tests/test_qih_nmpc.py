@@ -39,16 +39,30 @@ BINDING_X0 = np.array([0.0, 6.55, 0.0, -6.55])
 
 
 def _qih(arm, terminal, *, horizon=None, **kw):
-    return QIHNMPC(arm.system, arm.gamma, arm.constraints, arm.Q, arm.R, terminal,
-                   horizon=arm.qih_horizon if horizon is None else horizon,
-                   sample_time=arm.qih_sample_time, **{"jit": False, **kw})
+    return QIHNMPC(
+        arm.system,
+        arm.gamma,
+        arm.constraints,
+        arm.Q,
+        arm.R,
+        terminal,
+        horizon=arm.qih_horizon if horizon is None else horizon,
+        sample_time=arm.qih_sample_time,
+        **{"jit": False, **kw},
+    )
 
 
 def _run(arm, controller, x0=None, t_final=None, nonlinearity=None):
-    return simulate(arm.system, controller, arm.x0 if x0 is None else x0,
-                    arm.t_final if t_final is None else t_final,
-                    nonlinearity=arm.gamma if nonlinearity is None else nonlinearity,
-                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+    return simulate(
+        arm.system,
+        controller,
+        arm.x0 if x0 is None else x0,
+        arm.t_final if t_final is None else t_final,
+        nonlinearity=arm.gamma if nonlinearity is None else nonlinearity,
+        Q=arm.Q,
+        R=arm.R,
+        constraints=arm.constraints,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -69,6 +83,7 @@ def test_prediction_agrees_with_accurate_integration(arm, arm_terminal, qih):
     plan = qih.plan
     s, y, err = arm.system, np.append(arm.x0, 0.0), 0.0
     for j, u in enumerate(plan.u):
+
         def f(t, yy, u=u):
             x = yy[:4]
             return np.append(s.A @ x + s.G @ arm.gamma(s.H @ x) + s.B @ u, x @ arm.Q @ x + u @ arm.R @ u)
@@ -150,7 +165,7 @@ def test_failed_solve_falls_back_to_the_shifted_plan(arm, qih):
 
 # -- the closed loop on the robot arm ------------------------------------------------------
 def test_closed_loop_on_the_arm(arm, arm_linear, nominal):
-    linear = _run(arm, arm_linear.controller())
+    linear = _run(arm, lm.LinearFeedback.from_design(arm_linear))
     assert nominal.fallbacks == 0
     assert nominal.max_constraint <= 1.0 + CONSTRAINT_TOL
     assert np.abs(nominal.u).max() <= arm.u_max
@@ -208,8 +223,17 @@ def test_mismatch_can_violate_the_constraints(arm, qih):
 def test_plain_numpy_function_is_a_valid_model(arm, arm_terminal, qih):
     qih.reset()
     u_lib = qih.law(0.0, arm.x0).input
-    mpc = QIHNMPC(arm.system, lambda z: np.sin(z) + z, arm.constraints, arm.Q, arm.R, arm_terminal,
-                  horizon=arm.qih_horizon, sample_time=arm.qih_sample_time, jit=False)
+    mpc = QIHNMPC(
+        arm.system,
+        lambda z: np.sin(z) + z,
+        arm.constraints,
+        arm.Q,
+        arm.R,
+        arm_terminal,
+        horizon=arm.qih_horizon,
+        sample_time=arm.qih_sample_time,
+        jit=False,
+    )
     np.testing.assert_allclose(mpc.law(0.0, arm.x0).input, u_lib, atol=SAME_MODEL_ATOL)
 
 
@@ -228,9 +252,10 @@ def test_non_static_member_is_rejected(arm, arm_terminal):
         def __call__(self, z):
             return np.asarray(z, dtype=float)
 
-    with pytest.raises(SectorError, match="static"):
-        QIHNMPC(arm.system, Switching(2.0), arm.constraints, arm.Q, arm.R, arm_terminal,
-                horizon=0.05, sample_time=0.025)
+    with pytest.raises(lm.ArgumentTypeError, match="static"):
+        QIHNMPC(
+            arm.system, Switching(2.0), arm.constraints, arm.Q, arm.R, arm_terminal, horizon=0.05, sample_time=0.025
+        )
 
 
 @pytest.mark.parametrize("gamma, what", [(lambda z: 3.0 * z, "sector"), (np.sin, "sector")])
@@ -243,8 +268,16 @@ def test_math_module_function_is_rejected(arm, arm_terminal):
     import math
 
     with pytest.raises(SectorError, match="numpy functions"):
-        QIHNMPC(arm.system, lambda z: np.array([math.sin(z[0])]) + z, arm.constraints, arm.Q, arm.R, arm_terminal,
-                horizon=0.05, sample_time=0.025)
+        QIHNMPC(
+            arm.system,
+            lambda z: np.array([math.sin(z[0])]) + z,
+            arm.constraints,
+            arm.Q,
+            arm.R,
+            arm_terminal,
+            horizon=0.05,
+            sample_time=0.025,
+        )
 
 
 def test_wrong_symbolic_form_is_rejected(arm, arm_terminal):
@@ -287,7 +320,7 @@ def test_solvers_print_nothing(arm, arm_terminal, capfd):
 def test_missing_casadi_names_the_extra(arm, arm_terminal, monkeypatch):
     monkeypatch.setattr(_qih_ocp, "ca", None)
     monkeypatch.setitem(sys.modules, "casadi", None)
-    with pytest.raises(MissingDependencyError, match=r"lurempc\[nmpc\]"):
+    with pytest.raises(MissingDependencyError, match=r"pip install 'casadi"):
         _qih(arm, arm_terminal, horizon=0.05)
 
 
@@ -305,8 +338,16 @@ def test_reset_forgets_the_warm_start(arm, qih):
 def test_terminal_for_other_data_is_refused(arm, arm_terminal):
     """Lemma 2 (iii) needs (26)-(27) for the controller's own Q and R."""
     with pytest.raises(lm.VerificationError, match="terminal"):
-        QIHNMPC(arm.system, arm.gamma, arm.constraints, 100.0 * arm.Q, arm.R, arm_terminal,
-                horizon=0.25, sample_time=arm.qih_sample_time)
+        QIHNMPC(
+            arm.system,
+            arm.gamma,
+            arm.constraints,
+            100.0 * arm.Q,
+            arm.R,
+            arm_terminal,
+            horizon=0.25,
+            sample_time=arm.qih_sample_time,
+        )
     with pytest.raises(TypeError, match="check_terminal=False"):
         _qih(arm, SimpleNamespace(P=arm_terminal.P, alpha=arm_terminal.alpha), horizon=0.25)
 

@@ -11,14 +11,34 @@ from lurempc.cli import main  # noqa: E402
 
 CONTROLLERS = {"linear", "qih_nmpc", "robust_nmpc", "offline_nmpc"}
 METRICS = {
-    "J_final": float, "max_abs_u": float, "max_abs_x1": float, "max_abs_x3": float,
-    "worst_constraint": float, "final_state_norm": float, "settled": bool, "n_steps": int,
-    "compute_median_ms": float, "compute_p90_ms": float, "compute_total_ms": float, "compute_load": float,
-    "fallbacks": int, "switching_events": int,
+    "J_final": float,
+    "max_abs_u": float,
+    "max_abs_x1": float,
+    "max_abs_x3": float,
+    "worst_constraint": float,
+    "final_state_norm": float,
+    "settled": bool,
+    "n_steps": int,
+    "compute_median_ms": float,
+    "compute_p90_ms": float,
+    "compute_total_ms": float,
+    "compute_load": float,
+    "fallbacks": int,
+    "switching_events": int,
 }
-FILES = ["fig4_cost.png", "fig5_offline_vs_linear.png", "fig6_offline_vs_robust.png", "fig7_qih_vs_robust.png",
-         "ellipsoids.png", "robustness.png", "summary.json", "report.md", "offline_table.h", "offline_table.c",
-         "offline_table.json"]
+FILES = [
+    "fig4_cost.png",
+    "fig5_offline_vs_linear.png",
+    "fig6_offline_vs_robust.png",
+    "fig7_qih_vs_robust.png",
+    "ellipsoids.png",
+    "robustness.png",
+    "summary.json",
+    "report.md",
+    "offline_table.h",
+    "offline_table.c",
+    "offline_table.json",
+]
 
 
 @pytest.fixture(scope="module")

@@ -7,11 +7,12 @@ import pytest
 
 import lurempc as lm
 from lurempc import lmi
-from lurempc.control import _conic, robust_mpc
+from lurempc._solver import CLARABEL_STATUS
+from lurempc.control import robust_mpc
 from lurempc.control._conic import ConicSolution, Problem33, congruence_matrix, smat, svec
 from lurempc.control.base import Controller
 from lurempc.control.robust_mpc import RobustMPC
-from lurempc.design import sdp
+from lurempc.design import _sdp as sdp
 from lurempc.errors import DimensionError, OutsideRegionError, SolverError
 from lurempc.nonlinearities import Switching, WorstCase
 from lurempc.simulate import simulate
@@ -30,14 +31,28 @@ REPEAT_RTOL = 1e-9  # the same first problem solved twice from a reset
 
 
 def _mpc(arm, **kw):
-    return RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau,
-                     sample_time=kw.pop("sample_time", arm.robust_sample_time), **kw)
+    return RobustMPC(
+        arm.system,
+        arm.constraints,
+        arm.Q,
+        arm.R,
+        tau=arm.tau,
+        sample_time=kw.pop("sample_time", arm.robust_sample_time),
+        **kw,
+    )
 
 
 def _run(arm, mpc, gamma=None, t_final=None, x0=None):
-    return simulate(arm.system, mpc, arm.x0 if x0 is None else x0, t_final or arm.t_final,
-                    nonlinearity=arm.gamma if gamma is None else gamma,
-                    Q=arm.Q, R=arm.R, constraints=arm.constraints)
+    return simulate(
+        arm.system,
+        mpc,
+        arm.x0 if x0 is None else x0,
+        t_final or arm.t_final,
+        nonlinearity=arm.gamma if gamma is None else gamma,
+        Q=arm.Q,
+        R=arm.R,
+        constraints=arm.constraints,
+    )
 
 
 def _check_theorem3(tr):
@@ -118,8 +133,15 @@ STATES = {
 @pytest.mark.parametrize("name", list(STATES))
 def test_direct_clarabel_equals_cvxpy(arm, halves, problem, name):
     x = np.array(STATES[name])
-    lp = sdp.build_problem(arm.system, arm.constraints, tau=arm.tau, objective="min_alpha",
-                           Q_half=halves[0], R_half=halves[1], with_point=True)
+    lp = sdp.build_problem(
+        arm.system,
+        arm.constraints,
+        tau=arm.tau,
+        objective="min_alpha",
+        Q_half=halves[0],
+        R_half=halves[1],
+        with_point=True,
+    )
     lp.point.value = x
     sdp.solve(lp, what="reference")
     Xc, Kc, ac = sdp.values(lp)
@@ -142,8 +164,7 @@ def test_is_a_controller(arm):
     assert isinstance(mpc, Controller)
     law = mpc.law(0.0, arm.x0)
     assert law.gain.shape == (1, 4)
-    assert {"alpha", "status", "fallback", "frozen", "wall_time", "solver_time", "iterations",
-            "level"} <= set(law.info)
+    assert {"alpha", "status", "fallback", "frozen", "wall_time", "solver_time", "iterations", "level"} <= set(law.info)
     assert law.info["level"] == pytest.approx(1.0, abs=LEVEL_TOL)  # (33b) is active at the optimum
     assert mpc.ellipsoid.contains(arm.x0, rtol=LEVEL_TOL)
 
@@ -153,7 +174,7 @@ def test_nominal_closed_loop(arm, arm_linear, nominal):
     _check_theorem3(tr)
     assert tr.fallbacks <= 2  # 0 on the reference machine; an inaccurate solve near the floor may fall back
     assert np.allclose(tr.sample_times, np.arange(20) * 0.125)
-    lin = _run(arm, arm_linear.controller())
+    lin = _run(arm, lm.LinearFeedback.from_design(arm_linear))
     assert tr.final_cost < 0.8 * lin.final_cost  # paper Fig. 6: clearly below the linear law
     assert np.abs(tr.x[-1]).max() <= SETTLE * np.abs(arm.x0).max()
     assert np.abs(lin.x[-1]).max() > np.abs(tr.x[-1]).max()
@@ -273,8 +294,9 @@ def test_unverified_solution_is_not_applied(arm, monkeypatch):
 
     def wrong(x, *, scale=1.0):
         sol = real(x, scale=scale)
-        return ConicSolution(sol.status, 10.0 * sol.X, 10.0 * sol.Y, sol.alpha, sol.solver_time,
-                             sol.iterations)  # violates the constraint rows
+        return ConicSolution(
+            sol.status, 10.0 * sol.X, 10.0 * sol.Y, sol.alpha, sol.solver_time, sol.iterations
+        )  # violates the constraint rows
 
     monkeypatch.setattr(mpc._problem, "solve", wrong)
     law = mpc.law(0.125, 0.9 * arm.x0)
@@ -315,7 +337,7 @@ def test_status_names_cover_clarabel():
     import clarabel
 
     names = [s for s in dir(clarabel.SolverStatus) if not s.startswith("_") and s[0].isupper()]
-    assert set(names) - {"Unsolved", "CallbackTerminated"} <= set(_conic._STATUS)
+    assert set(names) - {"Unsolved", "CallbackTerminated"} <= set(CLARABEL_STATUS)
 
 
 def test_fallback_outside_the_sector_is_flagged_uncertified(arm):

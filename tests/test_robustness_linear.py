@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import lurempc as lm
 from lurempc.nonlinearities import Switching, WorstCase
 from lurempc.simulate import simulate
 
@@ -26,8 +27,16 @@ def test_linear_law_keeps_constraints_and_decreases_V(arm, arm_linear, adversary
     e = arm_linear.ellipsoid
     gamma = _adversaries(arm, arm_linear.P)[adversary]
     for x0 in _initial_states(arm, e, rng):
-        tr = simulate(arm.system, arm_linear.controller(), x0, arm.t_final, nonlinearity=gamma,
-                      Q=arm.Q, R=arm.R, constraints=arm.constraints)
+        tr = simulate(
+            arm.system,
+            lm.LinearFeedback.from_design(arm_linear),
+            x0,
+            arm.t_final,
+            nonlinearity=gamma,
+            Q=arm.Q,
+            R=arm.R,
+            constraints=arm.constraints,
+        )
         V = e.value(tr.x)
         assert tr.max_constraint <= 1.0 + ROW_TOL
         assert np.all(np.diff(V) <= V_RTOL * e.alpha)
@@ -38,7 +47,13 @@ def test_worst_case_is_worse_than_the_true_nonlinearity(arm, arm_linear):
     """The adversary slows the decrease of xᵀPx compared with sin z + z."""
     e = arm_linear.ellipsoid
     kw = dict(Q=arm.Q, R=arm.R, constraints=arm.constraints)
-    nominal = simulate(arm.system, arm_linear.controller(), arm.x0, 1.0, nonlinearity=arm.gamma, **kw)
-    worst = simulate(arm.system, arm_linear.controller(), arm.x0, 1.0,
-                     nonlinearity=WorstCase(arm.system, arm_linear.P), **kw)
+    nominal = simulate(arm.system, lm.LinearFeedback.from_design(arm_linear), arm.x0, 1.0, nonlinearity=arm.gamma, **kw)
+    worst = simulate(
+        arm.system,
+        lm.LinearFeedback.from_design(arm_linear),
+        arm.x0,
+        1.0,
+        nonlinearity=WorstCase(arm.system, arm_linear.P),
+        **kw,
+    )
     assert e.value(worst.x[-1]) > e.value(nominal.x[-1])

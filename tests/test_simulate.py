@@ -163,9 +163,9 @@ def test_wrong_objects_and_integrator_options():
     s = lm.LureSystem([[-1.0]], [[1.0]], [[0.0]], [[1.0]], beta=1.0)
     c = lm.Constraints.box(1, 1, x_max=2.0, u_max=1.0)
     design = lm.design_linear_feedback(s, c)
-    with pytest.raises(lm.ArgumentTypeError, match=r"design.controller\(\)"):
+    with pytest.raises(lm.ArgumentTypeError, match=r"LinearFeedback.from_design"):
         simulate(s, design, [1.0], 1.0, nonlinearity=lambda z: z)
-    lin = design.controller()
+    lin = lm.LinearFeedback.from_design(design)
     for kwargs in ({"rtol": -1.0}, {"atol": 0.0}, {"max_step": 0.0}, {"method": "Euler"}):
         with pytest.raises(lm.ArgumentError):
             simulate(s, lin, [1.0], 1.0, nonlinearity=lambda z: z, **kwargs)

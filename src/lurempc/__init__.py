@@ -8,48 +8,52 @@ polytopic constraints c_iᵀx + d_iᵀu ≤ 1. The four controllers of the refer
 closed loop with :func:`simulate` on a plant with any γ of the sector.
 """
 
-from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
-from importlib.metadata import version as _version
-
 from . import examples, nonlinearities
+from ._version import __version__
 from .certify import Certificate
 from .constraints import Constraints
 from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, RobustMPC
-from .design import (
-    FeedbackDesign,
-    LookupTable,
-    design_linear_feedback,
-    design_offline_table,
-    design_terminal_region,
-)
+from .design import FeedbackDesign, design_linear_feedback, design_offline_table, design_terminal_region
 from .ellipsoid import Ellipsoid
 from .errors import (
     ArgumentError,
     ArgumentTypeError,
+    DesignFormatError,
+    DesignWarning,
     DimensionError,
+    FileFormatError,
     InfeasibleError,
+    InfeasibleStateError,
     LurempcError,
     MissingDependencyError,
+    OutputError,
     OutsideRegionError,
+    PlantFileError,
+    PlantMismatchError,
     SectorError,
+    SectorWarning,
     SimulationError,
     SolverError,
     TableFormatError,
     VerificationError,
 )
+from .lookup import LookupTable
 from .nonlinearities import (
     DeadZone,
+    IdentityMinusSin,
     LowerEdge,
     RandomSmooth,
     Saturation,
     SectorNonlinearity,
     SinPlusIdentity,
     Switching,
+    Tanh,
     UpperEdge,
     WorstCase,
 )
 from .sector_check import SectorCheck, check_sector
-from .simulate import Trajectory, simulate
+from .simulate import simulate
+from .trajectory import Trajectory
 from .system import LureSystem
 
 _PLOTTING = (
@@ -72,16 +76,13 @@ def __getattr__(name: str) -> object:
     raise AttributeError(f"module 'lurempc' has no attribute {name!r}")
 
 
-try:
-    __version__ = _version("lurempc")
-except _PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0"
-
 __all__ = [
     "ArgumentError",
     "ArgumentTypeError",
     "Certificate",
     "DeadZone",
+    "IdentityMinusSin",
+    "Tanh",
     "LowerEdge",
     "RandomSmooth",
     "Saturation",
@@ -98,6 +99,14 @@ __all__ = [
     "Controller",
     "Constraints",
     "DimensionError",
+    "DesignFormatError",
+    "DesignWarning",
+    "FileFormatError",
+    "InfeasibleStateError",
+    "OutputError",
+    "PlantFileError",
+    "PlantMismatchError",
+    "SectorWarning",
     "Ellipsoid",
     "FeedbackDesign",
     "InfeasibleError",

@@ -19,6 +19,13 @@ Margins
 ``ROW_TOL``
     A row is accepted when ``(c_i + Kᵀ d_i)ᵀ X (c_i + Kᵀ d_i) ≤ 1 + ROW_TOL``; the same
     tolerance applies to ``x_kᵀ X⁻¹ x_k ≤ 1`` and, relative to ‖X_{j−1}‖, to nesting.
+``BOUNDARY_RTOL``
+    The membership test of the look-up of Algorithm 2: x counts as in E_j when
+    ``xᵀP_jx ≤ α_j (1 + BOUNDARY_RTOL)``.
+
+The rows checked are the constraints given *and* the sector's range ``|(Hx)_i| ≤ z_max[i]``
+of the plant (:meth:`~lurempc.LureSystem.range_rows`): a certificate is valid only where
+the sector holds.
 """
 
 from __future__ import annotations
@@ -28,16 +35,24 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import lmi
-from ._validation import FloatArray
+from ._validation import FloatArray, symmetric
 from .constraints import Constraints
 from .errors import ArgumentError, VerificationError
 from .system import LureSystem
 
-__all__ = ["Certificate", "certify", "SOLVE_MARGIN", "STRICT_TOL", "ROW_TOL"]
+__all__ = ["Certificate", "certify", "row_values", "SOLVE_MARGIN", "STRICT_TOL", "ROW_TOL", "BOUNDARY_RTOL"]
 
 SOLVE_MARGIN = 1e-7
+"""Back-off of the strict LMIs and the rows in every solve (see the module notes)."""
 STRICT_TOL = 1e-10
+"""Smallest accepted scaled eigenvalue of a strict LMI at a solution."""
 ROW_TOL = 1e-9
+"""Largest accepted excess of a row value, a point inclusion or a nesting over 1."""
+BOUNDARY_RTOL = 1e-9
+"""Relative tolerance of the look-up's membership test. It makes a state located on the
+boundary of E_{j+1} by an event detector (to ~1e-12) count as inside, so the switch happens.
+The rows are solved with a back-off of ``SOLVE_MARGIN`` = 1e-7 ≫ 1e-9 but verified only to
+``ROW_TOL`` (≤ 1 + 1e-9), so a state that much outside E_j keeps every row ≤ 1 + 2e-9."""
 
 
 @dataclass(frozen=True)
@@ -102,9 +117,14 @@ class Certificate:
         return self
 
 
-def row_values(constraints: Constraints, X: FloatArray, K: FloatArray) -> FloatArray:
-    """``(c_i + Kᵀ d_i)ᵀ X (c_i + Kᵀ d_i)`` for every row i: the squared support (Lemma 1, eq. 7)."""
+def row_values(constraints: Constraints, X: FloatArray, K: FloatArray, system: LureSystem | None = None) -> FloatArray:
+    """``(c_i + Kᵀ d_i)ᵀ X (c_i + Kᵀ d_i)`` for every row i: the squared support (Lemma 1, eq. 7).
+
+    With ``system``, the rows of its sector's range follow those of ``constraints``.
+    """
     W = constraints.closed_loop_rows(K)
+    if system is not None and system.has_range:
+        W = np.vstack([W, system.range_rows()])
     return np.einsum("ij,jk,ik->i", W, X, W)
 
 
@@ -141,7 +161,7 @@ def certify(
     Certificate
         Call :meth:`Certificate.require` to raise on failure.
     """
-    X = 0.5 * (X + X.T)
+    X = symmetric(X)
     Y = K @ X
     if Q_half is None:
         M = lmi.sector_decrease(system, X, Y, alpha, tau)
@@ -151,7 +171,7 @@ def certify(
         M = lmi.cost_decrease(system, Q_half, R_half, X, Y, alpha, tau)
     decrease = _scaled_min_eigenvalue(M)
     shape = float(np.linalg.eigvalsh(X).min())
-    rows = row_values(constraints, X, K)
+    rows = row_values(constraints, X, K, system)
     inclusion = None
     if point is not None:
         inclusion = 1.0 - float(point @ np.linalg.solve(X, point)) if shape > 0 else -np.inf
@@ -179,8 +199,8 @@ def _scaled_min_eigenvalue(M: FloatArray) -> float:
 def _nesting_margin(X: FloatArray, X_outer: FloatArray) -> float:
     """``1 − λ_max(L⁻¹ X L⁻ᵀ)``, X_outer = L Lᵀ; −inf if X_outer is not positive definite."""
     try:
-        L = np.linalg.cholesky(0.5 * (X_outer + X_outer.T))
+        L = np.linalg.cholesky(symmetric(X_outer))
     except np.linalg.LinAlgError:
         return -np.inf
     Z = np.linalg.solve(L, np.linalg.solve(L, X).T)
-    return 1.0 - float(np.linalg.eigvalsh(0.5 * (Z + Z.T)).max())
+    return 1.0 - float(np.linalg.eigvalsh(symmetric(Z)).max())

@@ -8,10 +8,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_float_array, as_integer, as_matrix, as_vector, frozen
+from ._validation import FloatArray, as_float_array, as_integer, as_matrix, as_vector, frozen, require_type
 from .errors import ArgumentError, DimensionError
 
-__all__ = ["Constraints"]
+__all__ = ["Constraints", "SAME_ROW_RTOL"]
+
+SAME_ROW_RTOL = 1e-12
+"""Two rows are the same (or opposite) when they agree to this relative tolerance."""
 
 Bound = float | None
 
@@ -100,25 +103,57 @@ class Constraints:
 
     @classmethod
     def from_polytope(
-        cls, F: ArrayLike, E: ArrayLike, b: ArrayLike
+        cls, F: ArrayLike, E: ArrayLike | None = None, b: ArrayLike | None = None, *, m: int | None = None
     ) -> Constraints:
         """Constraints ``F x + E u ≤ b`` with b > 0, normalised to right-hand side 1.
 
+        Parameters
+        ----------
+        F : array_like, shape (r, n)
+        E : array_like, shape (r, m), optional
+            Input coefficients; None for state rows only (then pass ``m``).
+        b : array_like, shape (r,), optional
+            Right-hand side, every entry > 0; default all ones.
+        m : int, optional
+            Number of inputs, needed when ``E`` is None.
+
         Raises
         ------
-        ValueError
-            If some b_i ≤ 0: the origin must be an interior point (every design here
-            uses ellipsoids centred at 0).
+        ArgumentError
+            If some b_i ≤ 0 (the origin must be an interior point: every design here
+            uses ellipsoids centred at 0), or E and m are both missing.
+
+        Examples
+        --------
+        >>> Constraints.from_polytope([[1.0, 1.0]], b=[2.0], m=1).C.tolist()
+        [[0.5, 0.5]]
         """
         F_ = as_matrix("F", F, (None, None))
-        E_ = as_matrix("E", E, (F_.shape[0], None))
-        b_ = as_vector("b", b, F_.shape[0])
+        if E is None:
+            if m is None:
+                raise ArgumentError("from_polytope without E needs m= (the number of inputs) to build zero input rows")
+            E_ = np.zeros((F_.shape[0], as_integer("m", m, 1)))
+        else:
+            E_ = as_matrix("E", E, (F_.shape[0], None))
+        b_ = np.ones(F_.shape[0]) if b is None else as_vector("b", b, F_.shape[0])
         if np.any(b_ <= 0.0):
             bad = np.flatnonzero(b_ <= 0.0).tolist()
-            raise ArgumentError(
-                f"b must be > 0 in every row (the origin must be interior); rows {bad} are not"
-            )
+            raise ArgumentError(f"b must be > 0 in every row (the origin must be interior); rows {bad} are not")
         return cls(F_ / b_[:, None], E_ / b_[:, None])
+
+    def __and__(self, other: Constraints) -> Constraints:
+        """Both sets of rows: ``Constraints.box(...) & Constraints.from_polytope(...)``."""
+        require_type("the right operand of &", other, Constraints)
+        if (other.n, other.m) != (self.n, self.m):
+            raise DimensionError(f"cannot combine constraints for (n, m) = {(self.n, self.m)} and {(other.n, other.m)}")
+        return Constraints(np.vstack([self.C, other.C]), np.vstack([self.D, other.D]))
+
+    def with_state_rows(self, rows: ArrayLike) -> Constraints:
+        """These rows plus state rows ``c x ≤ 1`` (shape (k, n)); ``self`` if there are none."""
+        R = as_matrix("rows", rows, (None, self.n))
+        if R.shape[0] == 0:
+            return self
+        return Constraints(np.vstack([self.C, R]), np.vstack([self.D, np.zeros((R.shape[0], self.m))]))
 
     # -- queries ----------------------------------------------------------------------
     @property
@@ -134,12 +169,20 @@ class Constraints:
     def m(self) -> int:
         return int(self.D.shape[1])
 
+    def differences(self, other: Constraints, *, rtol: float) -> list[str]:
+        """Names of the matrices (``"C"``, ``"D"``) that differ from ``other``'s beyond ``rtol``."""
+        out = []
+        for name in ("C", "D"):
+            a, b = getattr(self, name), getattr(other, name)
+            scale = max(1.0, float(np.abs(a).max(initial=0.0)))
+            if a.shape != b.shape or not np.allclose(a, b, rtol=rtol, atol=rtol * scale):
+                out.append(name)
+        return out
+
     def check_dimensions(self, n: int, m: int) -> None:
         """Raise :class:`DimensionError` unless the rows fit a plant with n states, m inputs."""
         if (self.n, self.m) != (n, m):
-            raise DimensionError(
-                f"constraints are for n={self.n}, m={self.m} but the system has n={n}, m={m}"
-            )
+            raise DimensionError(f"constraints are for n={self.n}, m={self.m} but the system has n={n}, m={m}")
 
     def lmi_rows(self) -> tuple[FloatArray, FloatArray]:
         """The rows with each ±pair kept once: (C, D) of shape (r', n), (r', m)."""
@@ -175,7 +218,8 @@ class Constraints:
 
 
 def _same_up_to_sign(a: FloatArray, b: FloatArray) -> bool:
-    return bool(np.allclose(a, b, rtol=1e-12, atol=1e-15) or np.allclose(a, -b, rtol=1e-12, atol=1e-15))
+    atol = SAME_ROW_RTOL * float(np.abs(a).max())
+    return bool(np.allclose(a, b, rtol=SAME_ROW_RTOL, atol=atol) or np.allclose(a, -b, rtol=SAME_ROW_RTOL, atol=atol))
 
 
 def _expand_bounds(name: str, bounds: object, size: int) -> list[float | None]:

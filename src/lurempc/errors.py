@@ -18,8 +18,16 @@ __all__ = [
     "VerificationError",
     "OutsideRegionError",
     "SimulationError",
+    "InfeasibleStateError",
+    "PlantMismatchError",
+    "FileFormatError",
     "TableFormatError",
+    "DesignFormatError",
+    "PlantFileError",
+    "OutputError",
     "MissingDependencyError",
+    "SectorWarning",
+    "DesignWarning",
 ]
 
 
@@ -83,13 +91,59 @@ class OutsideRegionError(ArgumentError):
     """A state lies outside the region where a controller is certified."""
 
 
+class InfeasibleStateError(OutsideRegionError, InfeasibleError):
+    """The first optimisation problem of a run is infeasible at the measured state.
+
+    Raised by both online controllers (:class:`~lurempc.RobustMPC`,
+    :class:`~lurempc.QIHNMPC`): the state lies outside the region from which the
+    controller's problem has a solution. It is an :class:`OutsideRegionError` (a
+    ``ValueError``) and an :class:`InfeasibleError` (a ``RuntimeError``).
+    """
+
+    def __init__(self, message: str, *, status: str = "infeasible") -> None:
+        LurempcError.__init__(self, message)
+        self.status = status
+
+
+class PlantMismatchError(ArgumentError):
+    """A certificate is applied to a plant, constraints or cost other than its own.
+
+    Every certificate (design, table, online controller) is bound to the system and the
+    constraints it was verified for; the message names what differs.
+    """
+
+
 class SimulationError(LurempcError, RuntimeError):
     """The closed-loop integration failed (non-finite state, bad controller output)."""
 
 
-class TableFormatError(ArgumentError):
+class FileFormatError(ArgumentError):
+    """A file read by lurempc is malformed; the message names the file and the key."""
+
+
+class TableFormatError(FileFormatError):
     """A saved look-up table is malformed, of an unknown version, or fails re-verification."""
+
+
+class DesignFormatError(FileFormatError):
+    """A saved design is malformed, of an unknown version, or fails re-verification."""
+
+
+class PlantFileError(FileFormatError):
+    """A plant file (TOML) is malformed: the message names the file, the key and the fix."""
+
+
+class OutputError(LurempcError, OSError):
+    """An output path is refused: it would overwrite, follow a link or mix with user files."""
 
 
 class MissingDependencyError(LurempcError, ImportError):
     """An optional dependency is missing; the message names the extra to install."""
+
+
+class SectorWarning(UserWarning):
+    """The plant's nonlinearity left its sector, or the state left the sector's range, in a run."""
+
+
+class DesignWarning(UserWarning):
+    """A design is valid but poor (e.g. its ellipsoid barely reaches a constraint bound)."""

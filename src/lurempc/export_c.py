@@ -27,17 +27,33 @@ from __future__ import annotations
 import re
 from os import PathLike
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
-from .design.offline import BOUNDARY_RTOL
+from ._files import write_text_atomic
+from ._validation import FloatArray
 from .errors import ArgumentError
 
-if TYPE_CHECKING:
-    from .design.offline import LookupTable
+__all__ = ["export_c", "c_sources", "TableData"]
 
-__all__ = ["export_c", "c_sources"]
+
+class TableData(Protocol):
+    """What the export reads of a :class:`~lurempc.LookupTable`."""
+
+    @property
+    def P(self) -> FloatArray: ...
+    @property
+    def K(self) -> FloatArray: ...
+    @property
+    def alpha(self) -> FloatArray: ...
+    @property
+    def levels(self) -> FloatArray: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def boundary_rtol(self) -> float: ...
+
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
@@ -54,9 +70,7 @@ def _array(values: np.ndarray, indent: str = "    ") -> str:
     return "{\n" + indent + inner + "\n" + indent[:-4] + "}"
 
 
-def c_sources(
-    table: LookupTable, *, prefix: str = "lurempc", header_name: str | None = None
-) -> tuple[str, str]:
+def c_sources(table: TableData, *, prefix: str = "lurempc", header_name: str | None = None) -> tuple[str, str]:
     """The (header, source) texts of the C export (see the module docstring).
 
     Parameters
@@ -69,10 +83,8 @@ def c_sources(
         The header file name in the source's ``#include``, default ``"<prefix>_table.h"``.
     """
     if not isinstance(prefix, str) or not _IDENT.match(prefix):
-        raise ArgumentError(
-            f"prefix must be a C identifier (letters, digits, _; no leading digit), got {prefix!r}"
-        )
-    N, n, m = table.n_ellipsoids, table.system.n, table.system.m
+        raise ArgumentError(f"prefix must be a C identifier (letters, digits, _; no leading digit), got {prefix!r}")
+    N, m, n = table.K.shape
     P, M = prefix, prefix.upper()
     header_name = header_name or f"{prefix}_table.h"
     banner = (
@@ -105,7 +117,7 @@ int {P}_control(const double x[{M}_N_STATES], double u[{M}_N_INPUTS]);
 /* P_j, row-major: E_j = {{x : x' P_j x <= level_j}}. */
 static const double {P}_P[{M}_N_ELLIPSOIDS][{M}_N_STATES][{M}_N_STATES] = {_array(table.P)};
 
-/* level_j = alpha_j (1 + {BOUNDARY_RTOL:g}): the membership thresholds of the look-up. */
+/* level_j = alpha_j (1 + {table.boundary_rtol:g}): the membership thresholds of the look-up. */
 static const double {P}_level[{M}_N_ELLIPSOIDS] = {_array(table.levels)};
 
 /* K_j: u = K_j x. */
@@ -160,7 +172,9 @@ int {P}_control(const double x[{M}_N_STATES], double u[{M}_N_INPUTS])
     return header, source
 
 
-def export_c(table: LookupTable, path: str | PathLike[str], *, prefix: str = "lurempc") -> tuple[Path, Path]:
+def export_c(
+    table: TableData, path: str | PathLike[str], *, prefix: str = "lurempc", overwrite: bool = False
+) -> tuple[Path, Path]:
     """Write the table as a C99 header/source pair ``<stem>.h``, ``<stem>.c``.
 
     Parameters
@@ -171,6 +185,8 @@ def export_c(table: LookupTable, path: str | PathLike[str], *, prefix: str = "lu
         ``out/arm.c`` and ``out/arm.h``).
     prefix : str
         C identifier prefixed to the public symbols, default ``"lurempc"``.
+    overwrite : bool
+        Replace existing files (default: refuse, :class:`~lurempc.errors.OutputError`).
 
     Returns
     -------
@@ -186,6 +202,6 @@ def export_c(table: LookupTable, path: str | PathLike[str], *, prefix: str = "lu
     stem = p.with_suffix("") if p.suffix in (".c", ".h") else p
     h_path, c_path = stem.with_name(stem.name + ".h"), stem.with_name(stem.name + ".c")
     header, source = c_sources(table, prefix=prefix, header_name=h_path.name)
-    h_path.write_text(header, encoding="ascii")
-    c_path.write_text(source, encoding="ascii")
+    write_text_atomic(h_path, header, overwrite=overwrite)
+    write_text_atomic(c_path, source, overwrite=overwrite)
     return h_path, c_path

@@ -6,6 +6,8 @@ the plant's actual γ to test that claim. Static members (``__call__(z)`` for z 
 (p,) or (..., p); ``symbolic(z)``, a CasADi expression for prediction models):
 
 - :class:`SinPlusIdentity`: ``sin z + z`` in [0, 2] (the paper's eq. 47–48);
+- :class:`IdentityMinusSin`: ``z − sin z`` (a flexible joint), in [0, 1 − sin z̄/z̄] on |z| ≤ z̄;
+- :class:`Tanh`: ``β tanh z`` in [0, β] (a softening spring, smooth saturation);
 - :class:`Saturation`: ``β clip(z, −limit, limit)``;
 - :class:`DeadZone`: ``β (z − clip(z, −width, width))``;
 - :class:`LowerEdge` (γ = 0) and :class:`UpperEdge` (γ = β z), the sector's edges;
@@ -16,7 +18,7 @@ Members that depend on time or state (``static = False``; call ``evaluate(t, x, 
 - :class:`Switching`: jumps between the two edges every ``period`` seconds;
 - :class:`WorstCase`: the adversary of a certificate P, maximising d/dt xᵀPx.
 
-:func:`check_sector` tests numerically that any function lies in a sector.
+:func:`lurempc.check_sector` tests numerically that any function lies in a sector.
 """
 
 from __future__ import annotations
@@ -27,13 +29,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_float_array, as_integer, as_symmetric, frozen, positive_scalar
-from .errors import ArgumentError, ArgumentTypeError, DimensionError, SectorError
+from ._validation import FloatArray, as_float_array, as_integer, as_symmetric, frozen, positive_scalar, sector_slopes
+from .errors import ArgumentError, ArgumentTypeError, DimensionError
 from .system import LureSystem
 
 __all__ = [
-    "SectorNonlinearity", "SinPlusIdentity", "Saturation", "DeadZone", "LowerEdge", "UpperEdge",
-    "RandomSmooth", "Switching", "WorstCase", "SectorCheck", "check_sector",
+    "SectorNonlinearity", "SinPlusIdentity", "IdentityMinusSin", "Tanh", "Saturation", "DeadZone", "LowerEdge",
+    "UpperEdge", "RandomSmooth", "Switching", "WorstCase",
 ]  # fmt: skip
 
 SWITCH_TOL = 1e-9
@@ -57,6 +59,8 @@ class SectorNonlinearity:
     ----------
     beta : ndarray, shape (p,)
         The sector's upper slopes: (β z − γ(z))ᵀ γ(z) ≥ 0 componentwise (1c).
+    z_max : ndarray, shape (p,)
+        The range ``|z_i| ≤ z_max[i]`` on which γ lies in the sector (∞: everywhere).
     static : bool
         True if γ depends on z only (usable as a prediction model).
     """
@@ -64,13 +68,14 @@ class SectorNonlinearity:
     static: bool = True
     _repr_keys: tuple[str, ...] = ("beta",)
 
-    def __init__(self, beta: ArrayLike) -> None:
+    def __init__(self, beta: ArrayLike, *, z_max: ArrayLike | None = None) -> None:
         b = np.atleast_1d(as_float_array("beta", beta))
         if b.ndim != 1 or b.shape[0] == 0:
             raise DimensionError(f"beta must be a scalar or a vector of length p >= 1, got shape {b.shape}")
-        if np.any(b <= 0.0):
-            raise SectorError(f"beta must be > 0 componentwise (sector [0, beta z]), got {b}")
-        self.beta: FloatArray = frozen(b.astype(float))
+        self.beta: FloatArray = frozen(sector_slopes("beta", b, b.shape[0]))
+        self.z_max: FloatArray = frozen(
+            sector_slopes("z_max", np.inf if z_max is None else z_max, b.shape[0], allow_inf=True)
+        )
 
     @property
     def p(self) -> int:
@@ -134,6 +139,66 @@ class SinPlusIdentity(SectorNonlinearity):
     def symbolic(self, z: Any) -> Any:
         ca, _ = self._casadi(z)
         return ca.sin(z) + z
+
+
+SINC_MINIMUM_AT = 4.493409457909064
+"""The first positive minimum of sin z / z (the root of tan z = z), where sin z / z = −0.2172."""
+
+
+class IdentityMinusSin(SectorNonlinearity):
+    """γ(z) = z − sin z, in the sector [0, β] with β = 1 − sin z̄ / z̄ on |z| ≤ z̄.
+
+    The term of a flexible-joint robot (spring torque minus its linearisation). Its
+    ratio γ/z = 1 − sin z / z grows from 0 (at z = 0) up to z̄ = 4.4934, where sin z / z
+    has its minimum −0.2172; so on |z| ≤ z̄ the tightest sector is [0, 1 − sin ẑ/ẑ] with
+    ẑ = min(z̄, 4.4934), and globally (z̄ = ∞) it is [0, 1.2172].
+
+    Parameters
+    ----------
+    z_max : float or array_like, shape (p,), optional
+        The range z̄ (default ∞); it sets β, and outside it γ leaves [0, β].
+    p : int
+        Number of components (when z_max is a scalar or None).
+
+    Examples
+    --------
+    >>> g = IdentityMinusSin(z_max=1.2)
+    >>> round(float(g.beta[0]), 6), round(float(g([1.2])[0] / 1.2), 6)
+    (0.223301, 0.223301)
+    """
+
+    _repr_keys = ("z_max",)
+
+    def __init__(self, z_max: ArrayLike | None = None, *, p: int = 1) -> None:
+        zs = np.atleast_1d(as_float_array("z_max", np.inf if z_max is None else z_max, allow_inf=True))
+        zs = sector_slopes("z_max", zs, max(as_integer("p", p, 1), zs.shape[0]), allow_inf=True)
+        zh = np.minimum(zs, SINC_MINIMUM_AT)
+        super().__init__(1.0 - np.sin(zh) / zh, z_max=zs)
+
+    def __call__(self, z: ArrayLike) -> FloatArray:
+        z_ = self._z(z)
+        return z_ - np.sin(z_)
+
+    def symbolic(self, z: Any) -> Any:
+        ca, _ = self._casadi(z)
+        return z - ca.sin(z)
+
+
+class Tanh(SectorNonlinearity):
+    """γ(z) = β tanh z, in the sector [0, β] (a softening spring or a smooth saturation).
+
+    Examples
+    --------
+    >>> Tanh(2.0)([[0.0], [100.0]]).tolist()
+    [[0.0], [2.0]]
+    """
+
+    def __call__(self, z: ArrayLike) -> FloatArray:
+        return self.beta * np.tanh(self._z(z))
+
+    def symbolic(self, z: Any) -> Any:
+        ca, b = self._casadi(z)
+        return b * ca.tanh(z)
 
 
 class Saturation(SectorNonlinearity):
@@ -392,6 +457,3 @@ class WorstCase(_Varying):
             raise DimensionError(f"x must have shape ({self.P.shape[0]},) or (..., n), got {x_.shape}")
         w = 2.0 * (x_ @ self._PG)  # (2 Gᵀ P x)ᵀ, shape (..., p)
         return np.where(w * z_ > 0.0, self.beta * z_, 0.0)
-
-
-from .sector_check import SECTOR_TOL, SectorCheck, check_sector  # noqa: E402, F401  (re-exported)

@@ -18,12 +18,15 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from ._files import staged_output
+from ._report import findings, metrics, write_report
+from ._reproduce_figures import write_figures
+from ._version import __version__
 from .control.base import Controller
+from .control.linear import LinearFeedback
 from .control.offline_mpc import OfflineMPC
 from .examples.arm import FlexibleLinkArm, flexible_link_arm
 from .nonlinearities import LowerEdge, Saturation, Switching, UpperEdge, WorstCase
-from .report import findings, metrics, write_report
 from .simulate import Trajectory, simulate
 
 __all__ = ["ReproduceSettings", "Study", "reproduce", "run_cli", "SCHEMA_VERSION", "LABELS"]
@@ -42,8 +45,12 @@ STYLES = {
     LABELS["robust_nmpc"]: {"color": "0.0", "linestyle": "--"},
     LABELS["linear"]: {"color": "0.6", "linestyle": "--"},
 }
-SHORT_LABELS = {"linear": "Linear", "qih_nmpc": "QIH-NMPC", "robust_nmpc": "Robust NMPC",
-                "offline_nmpc": "Offline NMPC"}
+SHORT_LABELS = {
+    "linear": "Linear",
+    "qih_nmpc": "QIH-NMPC",
+    "robust_nmpc": "Robust NMPC",
+    "offline_nmpc": "Offline NMPC",
+}
 SWITCHING_PERIOD = 0.05
 """Period (s) of the switching adversary of the robustness study."""
 MAX_STEP = 0.005
@@ -63,15 +70,18 @@ class ReproduceSettings:
         robustness cases reduced to the worst-case and switching members. The
         horizon, the sampling and T = 2.5 s are kept.
     a43 : float
-        The arm's A[3, 2] (SPEC §8).
+        The arm's A[3, 2] (the paper prints −16.7; −16.17 splits −3.33 sin x3 exactly).
     fmt : {"png", "svg", "pdf"}
         Figure format.
+    force : bool
+        Write into an existing folder that holds other files (none of them is replaced).
     """
 
     out: Path = Path("lurempc-results")
     quick: bool = False
     a43: float = -16.7
     fmt: str = "png"
+    force: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,18 +121,27 @@ def _design(arm: FlexibleLinkArm, settings: ReproduceSettings) -> dict[str, Any]
     }
 
 
-def _controllers(arm: FlexibleLinkArm, designs: dict[str, Any], settings: ReproduceSettings
-                 ) -> dict[str, Callable[[], Controller]]:
+def _controllers(
+    arm: FlexibleLinkArm, designs: dict[str, Any], settings: ReproduceSettings
+) -> dict[str, Callable[[], Controller]]:
     from .control.qih_nmpc import QIHNMPC
     from .control.robust_mpc import RobustMPC
 
     s, c = arm.system, arm.constraints
     return {
-        "linear": lambda: designs["linear_feedback"].controller(),
-        "qih_nmpc": lambda: QIHNMPC(s, arm.gamma, c, arm.Q, arm.R, designs["terminal_region"],
-                                    horizon=arm.qih_horizon, sample_time=arm.qih_sample_time,
-                                    solver="ipopt" if settings.quick else "auto",
-                                    jit=False if settings.quick else None),
+        "linear": lambda: LinearFeedback.from_design(designs["linear_feedback"]),
+        "qih_nmpc": lambda: QIHNMPC(
+            s,
+            arm.gamma,
+            c,
+            arm.Q,
+            arm.R,
+            designs["terminal_region"],
+            horizon=arm.qih_horizon,
+            sample_time=arm.qih_sample_time,
+            solver="ipopt" if settings.quick else "auto",
+            jit=False if settings.quick else None,
+        ),
         "robust_nmpc": lambda: RobustMPC(s, c, arm.Q, arm.R, tau=arm.tau, sample_time=arm.robust_sample_time),
         "offline_nmpc": lambda: OfflineMPC(designs["offline_table"]),
     }
@@ -135,13 +154,13 @@ def _adversaries(arm: FlexibleLinkArm, P: np.ndarray, quick: bool) -> dict[str, 
         f"switching {SWITCHING_PERIOD:g} s": Switching(beta, period=SWITCHING_PERIOD),
     }
     if not quick:
-        adv |= {"gamma = 0": LowerEdge(beta), "gamma = 2z": UpperEdge(beta),
-                "saturation": Saturation(beta, limit=0.2)}
+        adv |= {"gamma = 0": LowerEdge(beta), "gamma = 2z": UpperEdge(beta), "saturation": Saturation(beta, limit=0.2)}
     return adv
 
 
-def _certificate_P(key: str, designs: dict[str, Any], make: Callable[[], Controller], arm: FlexibleLinkArm
-                   ) -> np.ndarray:
+def _certificate_P(
+    key: str, designs: dict[str, Any], make: Callable[[], Controller], arm: FlexibleLinkArm
+) -> np.ndarray:
     """The quadratic certificate the adversary attacks: the one in force at x0."""
     if key == "linear":
         return designs["linear_feedback"].P
@@ -153,9 +172,15 @@ def _certificate_P(key: str, designs: dict[str, Any], make: Callable[[], Control
     return np.asarray(ctrl.ellipsoid.P)  # type: ignore[attr-defined]
 
 
-def reproduce(settings: ReproduceSettings = ReproduceSettings(),
-              progress: Callable[[str], None] | None = None) -> Study:
+def reproduce(
+    settings: ReproduceSettings = ReproduceSettings(), progress: Callable[[str], None] | None = None
+) -> Study:
     """Run the study and write every file into ``settings.out``.
+
+    The output folder is checked first (it must be new, empty, or written by lurempc
+    before, unless ``settings.force``); the files are written into a staging folder
+    beside it and moved into place at the end, so a failed or interrupted run leaves
+    ``settings.out`` as it was.
 
     Parameters
     ----------
@@ -166,19 +191,62 @@ def reproduce(settings: ReproduceSettings = ReproduceSettings(),
     Returns
     -------
     Study
+
+    Raises
+    ------
+    OutputError
+        If the output folder is refused (see :mod:`lurempc._files`).
     """
     step = progress or (lambda _msg: None)
     t_start = time.perf_counter()
+    with staged_output(settings.out, force=settings.force) as folder:
+        arm = flexible_link_arm(a43=settings.a43)
+        step("designs (Theorems 1, 2 and Algorithm 1)")
+        designs = _design(arm, settings)
+        runs, robustness, extra = _closed_loops(arm, designs, settings, step)
+        step("figures")
+        figures = write_figures(folder.path, settings.fmt, arm, designs, runs, robustness, LABELS, STYLES)
+        for path in figures.values():
+            folder.adopt(path.name)
+        step("C export of the offline table")
+        table = designs["offline_table"]
+        table.to_c(folder.path / "offline_table")
+        for name in ("offline_table.h", "offline_table.c"):
+            folder.adopt(name)
+        folder.write_text("offline_table.json", json.dumps(table.to_dict(), indent=1, allow_nan=False) + "\n")
+        summary = _summary(arm, settings, designs, runs, robustness, extra, time.perf_counter() - t_start)
+        folder.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        folder.write_text("report.md", write_report(summary, LABELS, {k: p.name for k, p in figures.items()}))
     out = Path(settings.out)
-    out.mkdir(parents=True, exist_ok=True)
-    arm = flexible_link_arm(a43=settings.a43)
-    step("designs (Theorems 1, 2 and Algorithm 1)")
-    designs = _design(arm, settings)
+    names = {
+        **{k: p.name for k, p in figures.items()},
+        "summary": "summary.json",
+        "report": "report.md",
+        "c_header": "offline_table.h",
+        "c_source": "offline_table.c",
+        "table_json": "offline_table.json",
+    }
+    return Study(arm, designs, runs, robustness, summary, {k: out / v for k, v in names.items()})
+
+
+def _closed_loops(
+    arm: FlexibleLinkArm, designs: dict[str, Any], settings: ReproduceSettings, step: Callable[[str], None]
+) -> tuple[dict[str, Trajectory], dict[str, dict[str, Trajectory]], dict[str, Trajectory]]:
+    """The nominal runs, the robustness runs and the variants of the study."""
     makers = _controllers(arm, designs, settings)
 
     def run(controller: Controller, gamma: Any) -> Trajectory:
-        return simulate(arm.system, controller, arm.x0, arm.t_final, nonlinearity=gamma, Q=arm.Q, R=arm.R,
-                        constraints=arm.constraints, max_step=MAX_STEP)
+        return simulate(
+            arm.system,
+            controller,
+            arm.x0,
+            arm.t_final,
+            nonlinearity=gamma,
+            Q=arm.Q,
+            R=arm.R,
+            constraints=arm.constraints,
+            max_step=MAX_STEP,
+        )
 
     runs: dict[str, Trajectory] = {}
     for key, make in makers.items():
@@ -198,41 +266,42 @@ def reproduce(settings: ReproduceSettings = ReproduceSettings(),
     for name, gamma in mismatch.items():
         step(f"model mismatch: QIH-NMPC (model sin z + z) on a plant with {name}")
         robustness["qih_nmpc"][name] = run(makers["qih_nmpc"](), gamma)
-    step("figures")
-    from .reproduce_figures import write_figures
-
-    figures = write_figures(out, settings.fmt, arm, designs, runs, robustness, LABELS, STYLES)
-    step("C export of the offline table")
-    h_path, c_path = designs["offline_table"].to_c(out / "offline_table")
-    designs["offline_table"].save(out / "offline_table.json")
-    summary = _summary(arm, settings, designs, runs, robustness, extra, time.perf_counter() - t_start)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    (out / "report.md").write_text(write_report(summary, LABELS, {k: p.name for k, p in figures.items()}))
-    files = {**figures, "summary": out / "summary.json", "report": out / "report.md",
-             "c_header": h_path, "c_source": c_path, "table_json": out / "offline_table.json"}
-    return Study(arm, designs, runs, robustness, summary, files)
+    return runs, robustness, extra
 
 
-def _summary(arm: FlexibleLinkArm, settings: ReproduceSettings, designs: dict[str, Any],
-             runs: dict[str, Trajectory], robustness: dict[str, dict[str, Trajectory]],
-             extra: dict[str, Trajectory], wall: float) -> dict[str, Any]:
+def _summary(
+    arm: FlexibleLinkArm,
+    settings: ReproduceSettings,
+    designs: dict[str, Any],
+    runs: dict[str, Trajectory],
+    robustness: dict[str, dict[str, Trajectory]],
+    extra: dict[str, Trajectory],
+    wall: float,
+) -> dict[str, Any]:
     table = designs["offline_table"]
     per = {k: metrics(tr, arm) for k, tr in runs.items()}
     return {
         "schema_version": SCHEMA_VERSION,
         "versions": _versions(),
         "settings": {
-            "quick": settings.quick, "a43": settings.a43, "x0": np.asarray(arm.x0).tolist(),
-            "t_final": arm.t_final, "tau": arm.tau, "alpha_max": arm.alpha_max,
-            "qih_horizon": arm.qih_horizon, "qih_sample_time": arm.qih_sample_time,
-            "robust_sample_time": arm.robust_sample_time, "n_ellipsoids": table.n_ellipsoids,
+            "quick": settings.quick,
+            "a43": settings.a43,
+            "x0": np.asarray(arm.x0).tolist(),
+            "t_final": arm.t_final,
+            "tau": arm.tau,
+            "alpha_max": arm.alpha_max,
+            "qih_horizon": arm.qih_horizon,
+            "qih_sample_time": arm.qih_sample_time,
+            "robust_sample_time": arm.robust_sample_time,
+            "n_ellipsoids": table.n_ellipsoids,
             "switching_period": SWITCHING_PERIOD,
         },
         "designs": {
             "terminal_region": designs["terminal_region"].summary(),
             "linear_feedback": designs["linear_feedback"].summary(),
             "offline_table": {
-                "n_ellipsoids": table.n_ellipsoids, "tau": table.tau,
+                "n_ellipsoids": table.n_ellipsoids,
+                "tau": table.tau,
                 "alpha": np.asarray(table.alpha).tolist(),
                 "size_bytes": int(8 * (table.P.size + table.K.size + table.alpha.size)),
                 "solve_time_s": table.solve_time,
@@ -256,15 +325,20 @@ def _summary(arm: FlexibleLinkArm, settings: ReproduceSettings, designs: dict[st
     }
 
 
-def run_cli(settings: ReproduceSettings) -> int:
-    """``lurempc reproduce``: the study with a progress display and a final table."""
+def run_cli(settings: ReproduceSettings, *, as_json: bool = False) -> int:
+    """``lurempc reproduce``: the study with a progress display and a final table.
+
+    With ``as_json`` the summary is printed as JSON on standard output and the progress
+    goes to standard error.
+    """
     from rich.console import Console
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
-    console = Console(width=max(Console().width, 110))
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                  console=console, transient=False) as bar:
+    console = Console(width=max(Console().width, 110), stderr=as_json)
+    with Progress(
+        SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console, transient=False
+    ) as bar:
         task = bar.add_task("starting", total=None)
 
         def step(msg: str) -> None:
@@ -274,13 +348,23 @@ def run_cli(settings: ReproduceSettings) -> int:
         study = reproduce(settings, progress=step)
         bar.update(task, description="done")
     s = study.summary
+    if as_json:
+        print(json.dumps(s, indent=2, allow_nan=False))
+        return 0
     table = Table(title=f"Robot arm, J(t) over {s['settings']['t_final']} s from x0 = {s['settings']['x0']}")
     for col in ("controller", "J(T)", "max |u|", "worst row", "|x(T)|", "settled", "step [ms]", "fallbacks"):
         table.add_column(col, justify="right" if col != "controller" else "left")
     for key, m in s["controllers"].items():
-        table.add_row(SHORT_LABELS[key], f"{m['J_final']:.4f}", f"{m['max_abs_u']:.3f}", f"{m['worst_constraint']:.3f}",
-                      f"{m['final_state_norm']:.2e}", "yes" if m["settled"] else "no",
-                      f"{m['compute_median_ms']:.3f}", str(m["fallbacks"]))
+        table.add_row(
+            SHORT_LABELS[key],
+            f"{m['J_final']:.4f}",
+            f"{m['max_abs_u']:.3f}",
+            f"{m['worst_constraint']:.3f}",
+            f"{m['final_state_norm']:.2e}",
+            "yes" if m["settled"] else "no",
+            f"{m['compute_median_ms']:.3f}",
+            str(m["fallbacks"]),
+        )
     console.print(table)
     for f in s["findings"]:
         console.print(("[green]agrees[/green]  " if f["agrees"] else "[red]differs[/red] ") + f["claim"])

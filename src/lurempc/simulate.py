@@ -1,4 +1,4 @@
-r"""Continuous-time closed-loop simulation of sampled-data controllers (SPEC §1).
+r"""Continuous-time closed-loop simulation of sampled-data controllers (paper eq. 1, 51).
 
 The plant x' = A x + G γ(t, x, Hx) + B u is integrated with SciPy's ``solve_ivp``,
 augmented with the running cost J' = xᵀQx + uᵀRu (eq. 51) as an extra state, so J(t)
@@ -11,18 +11,19 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
+from ._problem import check_problem, check_same_plant
 from ._validation import FloatArray, as_float_array, as_symmetric, frozen, positive_scalar
 from .constraints import Constraints
-from .control.base import ControlLaw, Controller, sampling_instants
+from .control.base import ControlLaw, Controller, certified_plant, sampling_instants
 from .errors import ArgumentError, ArgumentTypeError, DimensionError, SimulationError
 from .system import LureSystem
+from .trajectory import Trajectory
 
 __all__ = ["Trajectory", "simulate"]
 
@@ -31,79 +32,6 @@ INTEGRATORS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
 MAX_EVENTS_PER_SEGMENT = 1000
 """Guard against a controller that keeps switching at the same instant."""
-
-
-@dataclass(frozen=True, eq=False)
-class Trajectory:
-    """A closed-loop run. Time is along axis 0: ``x[k]`` is the state at ``t[k]``.
-
-    At a sampling instant or a switching event the time appears twice: once with the
-    input of the old law, once with the new one, so that plots show the steps of u.
-
-    Attributes
-    ----------
-    t : ndarray, shape (T,)
-    x : ndarray, shape (T, n)
-    u : ndarray, shape (T, m)
-    cost : ndarray, shape (T,)
-        Running cost J(t) = ∫_0^t xᵀQx + uᵀRu ds (eq. 51); zero if Q and R were None.
-    sample_times : ndarray, shape (k,)
-        The sampling instants at which the controller was asked.
-    event_times : ndarray, shape (e,)
-        The switching events (state events) at which it was asked again.
-    law_times : ndarray, shape (k + e,)
-        Every instant the controller was asked, in order.
-    compute_times : ndarray, shape (k + e,)
-        Wall time of each ``controller.law`` call, seconds.
-    step_info : tuple of mapping
-        The ``info`` of each returned law (solver statistics, index, fallback...).
-    max_constraint : float or None
-        max over the output points and over the rows of c_iᵀx + d_iᵀu (≤ 1 means
-        feasible). The output points are the integrator's steps (pass ``max_step`` to
-        simulate for a finer grid); between them the value is not sampled.
-    """
-
-    t: FloatArray
-    x: FloatArray
-    u: FloatArray
-    cost: FloatArray
-    sample_times: FloatArray
-    event_times: FloatArray
-    law_times: FloatArray
-    compute_times: FloatArray
-    step_info: tuple[Mapping[str, Any], ...]
-    max_constraint: float | None
-
-    @property
-    def fallbacks(self) -> int:
-        """How many laws were a fallback to a previous solution (``info['fallback']``)."""
-        return sum(bool(i.get("fallback", False)) for i in self.step_info)
-
-    @property
-    def final_state(self) -> FloatArray:
-        return self.x[-1]
-
-    @property
-    def final_cost(self) -> float:
-        return float(self.cost[-1])
-
-    def settling_time(self, threshold: float = 0.02) -> float | None:
-        """First time after which ‖x(t)‖∞ ≤ threshold · ‖x(0)‖∞ for the rest of the run.
-
-        Returns None if the state is still above the threshold at the end.
-        """
-        scale = float(np.abs(self.x[0]).max()) or 1.0
-        above = np.flatnonzero(np.abs(self.x).max(axis=1) > threshold * scale)
-        if above.size == 0:
-            return float(self.t[0])
-        if above[-1] == len(self.t) - 1:
-            return None
-        return float(self.t[above[-1] + 1])
-
-    def sample(self, t: ArrayLike) -> FloatArray:
-        """States interpolated linearly at times t (for comparisons on a common grid)."""
-        tq = np.asarray(t, dtype=float)
-        return np.stack([np.interp(tq, self.t, self.x[:, i]) for i in range(self.x.shape[1])], axis=-1)
 
 
 def _nonlinearity_evaluator(nonlinearity: Any, p: int) -> Callable[[float, FloatArray, FloatArray], FloatArray]:
@@ -164,7 +92,8 @@ def simulate(
     Q, R : array_like, optional
         Weights of the running cost (eq. 51); default zero.
     constraints : Constraints, optional
-        If given, ``max_constraint`` reports the worst row value over the run.
+        ``max_constraint`` reports the worst row value over the run. Default: the
+        constraints a certified controller is bound to (none for an uncertified one).
     rtol, atol, max_step, method :
         Passed to :func:`scipy.integrate.solve_ivp` on each segment.
 
@@ -174,6 +103,10 @@ def simulate(
 
     Raises
     ------
+    PlantMismatchError
+        If the controller is certified (built from a design, a table, or solving (33)
+        for a plant) for another plant or other constraints than ``system`` and
+        ``constraints``: its guarantees do not transfer.
     DimensionError
         If x0, Q, R or the constraints do not match the system, or γ returns the wrong shape.
     ValueError
@@ -185,11 +118,15 @@ def simulate(
     if not isinstance(system, LureSystem):
         raise ArgumentTypeError(f"system must be a LureSystem, got {type(system).__name__}")
     if not isinstance(controller, Controller):
-        hint = " (for a design, pass design.controller())" if hasattr(controller, "controller") else ""
+        hint = " (for a design, pass LinearFeedback.from_design(design))" if hasattr(controller, "K") else ""
         raise ArgumentTypeError(
             f"controller must implement the Controller protocol (sample_time, reset, law), "
             f"got {type(controller).__name__}{hint}"
         )
+    bound = certified_plant(controller)
+    if bound is not None:
+        check_same_plant(f"the controller {type(controller).__name__}", bound, (system, constraints))
+        constraints = bound[1] if constraints is None else constraints
     n, m, p = system.n, system.m, system.p
     x_init = as_float_array("x0", x0).reshape(-1) if np.ndim(x0) <= 1 else None
     if x_init is None or x_init.shape != (n,):
@@ -198,10 +135,15 @@ def simulate(
     Qm = np.zeros((n, n)) if Q is None else as_symmetric("Q", Q, n, definite="psd")
     Rm = np.zeros((m, m)) if R is None else as_symmetric("R", R, m, definite="psd")
     if constraints is not None:
-        constraints.check_dimensions(n, m)
+        check_problem(system, constraints, what="simulate")
     positive_scalar("rtol", rtol)
     positive_scalar("atol", atol)
-    positive_scalar("max_step", max_step if np.isfinite(max_step) else 1.0)
+    if not (
+        isinstance(max_step, int | float)
+        and not isinstance(max_step, bool)
+        and (max_step == np.inf or (np.isfinite(max_step) and max_step > 0))
+    ):
+        raise ArgumentError(f"max_step must be a number > 0 or inf, got {max_step!r}")
     if method not in INTEGRATORS:
         raise ArgumentError(f"method must be one of {INTEGRATORS}, got {method!r}")
     gamma = _nonlinearity_evaluator(nonlinearity, p)
@@ -262,8 +204,9 @@ def simulate(
 
                 ev.terminal = True  # type: ignore[attr-defined]
                 ev.direction = -1.0  # type: ignore[attr-defined]
-            sol = solve_ivp(rhs(law), (t_start, t_end), y, method=method, rtol=rtol, atol=atol,
-                            max_step=max_step, events=ev)
+            sol = solve_ivp(
+                rhs(law), (t_start, t_end), y, method=method, rtol=rtol, atol=atol, max_step=max_step, events=ev
+            )
             if not np.all(np.isfinite(sol.y)) or sol.status == -1:
                 bad = sol.t[-1] if sol.t.size else t_start
                 raise SimulationError(
@@ -291,8 +234,18 @@ def simulate(
     x_all, u_all = y_all[:, :n], np.vstack(us)
     max_c = None if constraints is None else constraints.max_value(x_all, u_all)
     return Trajectory(
-        t=frozen(t_all), x=frozen(x_all), u=frozen(u_all), cost=frozen(y_all[:, n].copy()),
-        sample_times=frozen(instants.copy()), event_times=frozen(np.array(events)),
-        law_times=frozen(np.array(law_times)), compute_times=frozen(np.array(compute)),
-        step_info=tuple(infos), max_constraint=max_c,
+        t=frozen(t_all),
+        x=frozen(x_all),
+        u=frozen(u_all),
+        cost=frozen(y_all[:, n].copy()),
+        sample_times=frozen(instants.copy()),
+        event_times=frozen(np.array(events)),
+        law_times=frozen(np.array(law_times)),
+        compute_times=frozen(np.array(compute)),
+        step_info=tuple(infos),
+        max_constraint=max_c,
+        state_names=system.state_names,
+        input_names=system.input_names,
+        state_units=system.state_units,
+        input_units=system.input_units,
     )

@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 from numpy.typing import ArrayLike
 
-from ._validation import FloatArray, as_float_array, as_matrix, frozen
-from .errors import DimensionError, SectorError
+from ._validation import FloatArray, as_matrix, check_names, frozen, sector_slopes
+from .errors import DimensionError, InfeasibleError, SectorError
 
-__all__ = ["LureSystem"]
+__all__ = ["LureSystem", "PBH_TOL", "MAX_VERTEX_NONLINEARITIES"]
+
+PBH_TOL = 1e-9
+"""A mode λ of a plant is uncontrollable when σ_min([A − λI, B]) ≤ PBH_TOL · (1 + ‖[A, B]‖₂)."""
+
+MAX_VERTEX_NONLINEARITIES = 6
+"""Up to this many nonlinearities every vertex γ_i ∈ {0, β_i z_i} of the sector is checked for
+stabilizability; beyond it the two extreme plants (γ = 0 and γ = βz) only."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -18,9 +28,10 @@ class LureSystem:
     r"""Continuous-time Lur'e system ``x' = A x + G γ(H x) + B u`` (paper eq. 1).
 
     The nonlinearity γ: R^p → R^p acts componentwise and is only known to lie in the
-    sector [0, β], ``(β z − γ(z))ᵀ γ(z) ≥ 0`` for all z (1c). It is not part of this
-    object: the controllers of Theorems 1 and 3 and Algorithm 2 need only β, and the
-    simulator takes the true γ separately.
+    sector [0, β], ``(β z − γ(z))ᵀ γ(z) ≥ 0`` (1c) — for all z, or only on the range
+    ``|z_i| ≤ z_max[i]`` where a physical nonlinearity (sin, friction, a softening
+    spring) stays in its sector. γ is not part of this object: the controllers of
+    Theorems 1 and 3 and Algorithm 2 need only β, and the simulator takes the true γ.
 
     Parameters
     ----------
@@ -30,15 +41,23 @@ class LureSystem:
     H : array_like, shape (p, n)
     beta : float or array_like, shape (p,)
         Upper sector slopes β_i > 0 (a scalar is used for every component).
+    z_max : float or array_like, shape (p,), optional
+        The sector holds for ``|(Hx)_i| ≤ z_max[i]`` (default ∞: everywhere). Every
+        design and online step then adds the rows ``|(Hx)_i| ≤ z_max[i]`` to its
+        constraints, so that its ellipsoid stays where the sector holds.
+    state_names, input_names : sequence of str, optional
+        Names of the n states and m inputs (plots, exports, reports); default x1.., u1..
+    state_units, input_units : sequence of str, optional
+        Units of the states and inputs ("" for none); default none.
 
     Raises
     ------
     DimensionError
-        If the shapes are inconsistent (the message names the argument).
-    ValueError
-        If an entry is not finite.
+        If the shapes are inconsistent (the message names the argument), or n, m or p is 0.
+    ArgumentError
+        If an entry is not finite (or a name is not a string).
     SectorError
-        If some β_i ≤ 0.
+        If some β_i ≤ 0 or z_max_i ≤ 0.
 
     See Also
     --------
@@ -46,11 +65,10 @@ class LureSystem:
 
     Examples
     --------
-    >>> import numpy as np
     >>> sys = LureSystem(A=[[0.0, 1.0], [-1.0, 0.0]], B=[[0.0], [1.0]],
-    ...                  G=[[0.0], [1.0]], H=[[1.0, 0.0]], beta=2.0)
-    >>> sys.n, sys.m, sys.p
-    (2, 1, 1)
+    ...                  G=[[0.0], [1.0]], H=[[1.0, 0.0]], beta=2.0, z_max=1.2)
+    >>> sys.n, sys.m, sys.p, sys.z_max.tolist()
+    (2, 1, 1, [1.2])
     """
 
     A: FloatArray
@@ -58,33 +76,57 @@ class LureSystem:
     G: FloatArray
     H: FloatArray
     beta: FloatArray
+    z_max: FloatArray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    state_units: tuple[str, ...]
+    input_units: tuple[str, ...]
 
     def __init__(
-        self, A: ArrayLike, B: ArrayLike, G: ArrayLike, H: ArrayLike, beta: ArrayLike
+        self,
+        A: ArrayLike,
+        B: ArrayLike,
+        G: ArrayLike,
+        H: ArrayLike,
+        beta: ArrayLike,
+        *,
+        z_max: ArrayLike | None = None,
+        state_names: Sequence[str] | None = None,
+        input_names: Sequence[str] | None = None,
+        state_units: Sequence[str] | None = None,
+        input_units: Sequence[str] | None = None,
     ) -> None:
         A_ = as_matrix("A", A, (None, None))
         n = A_.shape[0]
-        if A_.shape[1] != n:
-            raise DimensionError(f"A must be square (n x n), got shape {A_.shape}")
+        if A_.shape[1] != n or n == 0:
+            raise DimensionError(f"A must be square (n x n) with n >= 1, got shape {A_.shape}")
         B_ = as_matrix("B", B, (n, None))
         G_ = as_matrix("G", G, (n, None))
         p = G_.shape[1]
         H_ = as_matrix("H", H, (p, n))
-        beta_ = as_float_array("beta", beta)
-        if beta_.ndim == 0:
-            beta_ = np.full(p, float(beta_))
-        if beta_.shape != (p,):
-            raise DimensionError(
-                f"beta must be a scalar or a vector of length p={p}, got shape {beta_.shape}"
-            )
-        if np.any(beta_ <= 0.0):
-            raise SectorError(f"beta must be > 0 componentwise (sector [0, beta z]), got {beta_}")
         if B_.shape[1] == 0:
             raise DimensionError("B must have at least one column (m >= 1)")
         if p == 0:
             raise DimensionError("G must have at least one column (p >= 1); use G with zeros for a linear plant")
-        for name, arr in (("A", A_), ("B", B_), ("G", G_), ("H", H_), ("beta", beta_)):
+        m = B_.shape[1]
+        fields = {
+            "A": A_,
+            "B": B_,
+            "G": G_,
+            "H": H_,
+            "beta": sector_slopes("beta", beta, p),
+            "z_max": sector_slopes("z_max", np.inf if z_max is None else z_max, p, allow_inf=True),
+        }
+        for name, arr in fields.items():
             object.__setattr__(self, name, frozen(arr))
+        names = {
+            "state_names": (state_names, n, "x"),
+            "input_names": (input_names, m, "u"),
+            "state_units": (state_units, n, ""),
+            "input_units": (input_units, m, ""),
+        }
+        for name, (value, size, default) in names.items():
+            object.__setattr__(self, name, check_names(name, value, size, default))
 
     @classmethod
     def from_sector(
@@ -96,14 +138,20 @@ class LureSystem:
         *,
         beta_lo: ArrayLike,
         beta_hi: ArrayLike,
+        z_max: ArrayLike | None = None,
+        state_names: Sequence[str] | None = None,
+        input_names: Sequence[str] | None = None,
+        state_units: Sequence[str] | None = None,
+        input_units: Sequence[str] | None = None,
     ) -> LureSystem:
         r"""A plant whose γ lies in a general sector [β_lo z, β_hi z] (library extension).
 
         The loop transformation γ̃(z) = γ(z) − β_lo z puts γ̃ in the sector
         [0, (β_hi − β_lo) z] and moves the linear part into the plant,
-        ``A ← A + G diag(β_lo) H`` (SPEC §1). The returned system is the transformed
-        one: design with it, and simulate it with γ̃, e.g.
-        ``lambda z: gamma(z) - beta_lo * z``.
+        ``A ← A + G diag(β_lo) H`` (eq. 1 with (1c) for γ̃). The returned system is the
+        transformed one: design with it, and simulate it with γ̃, e.g.
+        ``lambda z: gamma(z) - beta_lo * z``. The other arguments are as in
+        :class:`LureSystem`.
 
         Raises
         ------
@@ -113,11 +161,23 @@ class LureSystem:
         A_ = as_matrix("A", A, (None, None))
         G_ = as_matrix("G", G, (A_.shape[0], None))
         p = G_.shape[1]
-        lo, hi = (_sector_bound(name, value, p) for name, value in (("beta_lo", beta_lo), ("beta_hi", beta_hi)))
+        lo = sector_slopes("beta_lo", beta_lo, p, positive=False)
+        hi = sector_slopes("beta_hi", beta_hi, p, positive=False)
         if np.any(hi <= lo):
             raise SectorError(f"beta_hi must exceed beta_lo componentwise, got {lo} and {hi}")
         H_ = as_matrix("H", H, (p, A_.shape[0]))
-        return cls(A_ + G_ @ np.diag(lo) @ H_, B, G_, H_, hi - lo)
+        return cls(
+            A_ + G_ @ np.diag(lo) @ H_,
+            B,
+            G_,
+            H_,
+            hi - lo,
+            z_max=z_max,
+            state_names=state_names,
+            input_names=input_names,
+            state_units=state_units,
+            input_units=input_units,
+        )
 
     @property
     def n(self) -> int:
@@ -134,19 +194,94 @@ class LureSystem:
         """Number of nonlinearities."""
         return int(self.G.shape[1])
 
+    @property
+    def has_range(self) -> bool:
+        """Whether the sector holds only on a bounded range of some z_i (a finite z_max)."""
+        return bool(np.any(np.isfinite(self.z_max)))
+
+    def differences(self, other: LureSystem, *, rtol: float) -> list[str]:
+        """Names of the fields (A, B, G, H, beta, z_max) that differ from ``other``'s beyond ``rtol``.
+
+        Each matrix is compared entrywise, ``|a − b| ≤ rtol · max(1, max|a|)``; infinite
+        range bounds must match exactly.
+        """
+        out = []
+        for name in ("A", "B", "G", "H", "beta", "z_max"):
+            a, b = getattr(self, name), getattr(other, name)
+            if a.shape != b.shape or not np.array_equal(np.isinf(a), np.isinf(b)):
+                out.append(name)
+                continue
+            fa, fb = a[np.isfinite(a)], b[np.isfinite(b)]
+            scale = max(1.0, float(np.abs(fa).max(initial=0.0)))
+            if not np.allclose(fa, fb, rtol=0.0, atol=rtol * scale):
+                out.append(name)
+        return out
+
     def vector_field(self, x: FloatArray, u: FloatArray, gamma_value: FloatArray) -> FloatArray:
-        """``A x + G γ + B u`` for given x (n,), u (m,) and γ(Hx) (p,)."""
-        return self.A @ x + self.G @ gamma_value + self.B @ u
+        """``A x + G γ + B u`` for x (..., n), u (..., m) and γ(Hx) (..., p)."""
+        return x @ self.A.T + gamma_value @ self.G.T + u @ self.B.T
+
+    def range_rows(self) -> FloatArray:
+        """Rows c with ``c x ≤ 1`` ⇔ ``(Hx)_i ≤ z_max[i]``, one per finite bound, shape (k, n).
+
+        With a centred ellipsoid a row stands for ``|(Hx)_i| ≤ z_max[i]`` (a row and its
+        negation give the same LMI (10)).
+        """
+        finite = np.isfinite(self.z_max)
+        return self.H[finite] / self.z_max[finite][:, None]
+
+    def unstabilizable_modes(self) -> list[tuple[str, complex]]:
+        """Modes that no input can move: ``(plant, eigenvalue)`` for each (PBH test).
+
+        The plants checked are the vertices γ_i ∈ {0, β_i z_i} of the sector (all of them
+        for p ≤ ``MAX_VERTEX_NONLINEARITIES``, else γ = 0 and γ = βz): a mode λ with
+        Re λ ≥ 0 and rank [A_v − λI, B] < n means no linear law stabilizes A_v, so no
+        common quadratic certificate of Theorems 1–3 exists.
+        """
+        if self.p <= MAX_VERTEX_NONLINEARITIES:
+            vertices = [np.array(v) for v in itertools.product((0.0, 1.0), repeat=self.p)]
+        else:
+            vertices = [np.zeros(self.p), np.ones(self.p)]
+        out = []
+        for v in vertices:
+            Av = self.A + self.G @ np.diag(v * self.beta) @ self.H
+            label = (
+                "A (γ = 0)"
+                if not v.any()
+                else "A + G·diag(β)·H (γ = βz)"
+                if v.all()
+                else (f"A + G·diag(β·{v.astype(int).tolist()})·H")
+            )
+            out += [(label, lam) for lam in _uncontrollable(Av, self.B)]
+        return out
+
+    def require_stabilizable(self, what: str) -> None:
+        """Raise :class:`InfeasibleError` naming the mode if some vertex plant is not stabilizable."""
+        bad = self.unstabilizable_modes()
+        if bad:
+            plant, lam = bad[0]
+            raise InfeasibleError(
+                f"{what}: the plant is not stabilizable: the mode λ = {lam:.6g} of {plant} cannot be moved "
+                "by the input (PBH test rank [A − λI, B] < n). No linear law stabilizes it, so no certificate "
+                "exists for any tau; check B (an actuator missing?) or the sector",
+                status="infeasible",
+            )
 
     def __repr__(self) -> str:
-        return f"LureSystem(n={self.n}, m={self.m}, p={self.p}, beta={self.beta.tolist()})"
+        rng = "" if not self.has_range else f", z_max={self.z_max.tolist()}"
+        return f"LureSystem(n={self.n}, m={self.m}, p={self.p}, beta={self.beta.tolist()}{rng})"
 
 
-def _sector_bound(name: str, value: ArrayLike, p: int) -> FloatArray:
-    """A scalar or (p,) sector slope as a (p,) array."""
-    arr = np.atleast_1d(as_float_array(name, value)).astype(float)
-    if arr.shape == (1,):
-        return np.full(p, float(arr[0]))
-    if arr.shape != (p,):
-        raise DimensionError(f"{name} must be a scalar or a vector of length p={p}, got shape {arr.shape}")
-    return arr
+def _uncontrollable(A: FloatArray, B: FloatArray) -> list[complex]:
+    """Eigenvalues λ, Re λ ≥ 0, with σ_min([A − λI, B]) ≤ PBH_TOL (1 + ‖[A, B]‖): not stabilizable."""
+    n = A.shape[0]
+    scale = 1.0 + float(np.linalg.norm(np.hstack([A, B]), 2))
+    out: list[complex] = []
+    for lam in sla.eigvals(A):
+        if lam.real < -PBH_TOL * scale:
+            continue
+        M = np.hstack([A - lam * np.eye(n), B.astype(complex)])
+        if float(np.linalg.svd(M, compute_uv=False)[-1]) <= PBH_TOL * scale:
+            if not any(abs(lam - mu) <= PBH_TOL * scale for mu in out):
+                out.append(complex(lam))
+    return out

@@ -6,5 +6,13 @@ from .offline_mpc import OfflineMPC
 from .qih_nmpc import QIHNMPC, QIHPlan
 from .robust_mpc import RobustMPC
 
-__all__ = ["ControlLaw", "Controller", "LinearFeedback", "OfflineMPC", "QIHNMPC", "QIHPlan", "RobustMPC",
-           "sampling_instants"]
+__all__ = [
+    "ControlLaw",
+    "Controller",
+    "LinearFeedback",
+    "OfflineMPC",
+    "QIHNMPC",
+    "QIHPlan",
+    "RobustMPC",
+    "sampling_instants",
+]

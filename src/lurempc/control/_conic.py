@@ -47,36 +47,26 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from .. import lmi
-from .._validation import FloatArray
+from .._solver import CLARABEL_STATUS, clarabel_settings
+from .._validation import FloatArray, symmetric
 from ..certify import SOLVE_MARGIN
 from ..constraints import Constraints
-from ..errors import ArgumentError
 from ..system import LureSystem
 
 __all__ = ["ConicSolution", "Problem33", "svec", "smat", "congruence_matrix"]
 
 _SQRT2 = float(np.sqrt(2.0))
 
-_STATUS = {
-    "Solved": "optimal",
-    "AlmostSolved": "optimal_inaccurate",
-    "PrimalInfeasible": "infeasible",
-    "AlmostPrimalInfeasible": "infeasible_inaccurate",
-    "DualInfeasible": "unbounded",
-    "AlmostDualInfeasible": "unbounded_inaccurate",
-    "MaxIterations": "user_limit",
-    "MaxTime": "user_limit",
-    "NumericalError": "solver_error",
-    "InsufficientProgress": "solver_error",
-}
-"""Clarabel's statuses in CVXPY's words (as :func:`lurempc.design.sdp.solve` reports them)."""
-
-_FORCED_SETTINGS = {"presolve_enable": False, "chordal_decomposition_enable": False,
-                    "input_sparse_dropzeros": False}
+_FORCED_SETTINGS = {"presolve_enable": False, "chordal_decomposition_enable": False, "input_sparse_dropzeros": False}
 """Needed for in-place data updates (``solver.update(b=...)``)."""
 
-DEFAULT_SETTINGS = {"verbose": False, "iterative_refinement_enable": False,
-                    "tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "max_step_fraction": 0.98}
+DEFAULT_SETTINGS = {
+    "verbose": False,
+    "iterative_refinement_enable": False,
+    "tol_gap_abs": 1e-7,
+    "tol_gap_rel": 1e-7,
+    "max_step_fraction": 0.98,
+}
 """Defaults that the caller's settings override (feasibility tolerances stay at 1e-8).
 
 * Iterative refinement of the KKT solves is off: on (33) it changes neither the
@@ -192,8 +182,10 @@ class Problem33:
         blocks: list[tuple[str, int, int, Any]] = []
         blocks += [("lin", 1, 0, lambda X, Y, a, c=C[i]: state_row(X, Y, a, c)) for i in state_rows]
         blocks.append(("psd", 2 * n + p + m, 0, cost))
-        blocks += [("psd", n + 1, 1, lambda X, Y, a, c=C[i], d=D[i]: lmi.constraint_row(c, d, X, Y, rhs=1.0 - eps))
-                   for i in other_rows]
+        blocks += [
+            ("psd", n + 1, 1, lambda X, Y, a, c=C[i], d=D[i]: lmi.constraint_row(c, d, X, Y, rhs=1.0 - eps))
+            for i in other_rows
+        ]
         blocks.append(("psd", n + 1, 1, lambda X, Y, a: lmi.point_inclusion(np.zeros(n), X)))
         blocks.append(("psd", n, 0, lambda X, Y, a: X - eps * np.eye(n)))
         self.blocks = [(kind, size, lead) for kind, size, lead, _ in blocks]
@@ -206,8 +198,14 @@ class Problem33:
         start = sum(self._block_dim(k) for k in range(self._point_block))
         stop = start + self._block_dim(self._point_block)
         zero_X = np.zeros((n, n))
-        Bp = np.stack([svec(lmi.point_inclusion(e / np.sqrt(1.0 - eps), zero_X))
-                       - svec(lmi.point_inclusion(np.zeros(n), zero_X)) for e in np.eye(n)], axis=1)
+        Bp = np.stack(
+            [
+                svec(lmi.point_inclusion(e / np.sqrt(1.0 - eps), zero_X))
+                - svec(lmi.point_inclusion(np.zeros(n), zero_X))
+                for e in np.eye(n)
+            ],
+            axis=1,
+        )
         self.Bx = np.zeros((self.b0.size, n))
         self.Bx[start:stop] = Bp
         # Exponents e of the per-solve row weights σ^e (see solve): σ for the scalar rows,
@@ -258,7 +256,7 @@ class Problem33:
 
     def pack(self, X: FloatArray, Y: FloatArray, alpha: float) -> FloatArray:
         """z = [svec(X), vec(Y), α] (row-major Y)."""
-        return np.concatenate([svec(0.5 * (X + X.T)), np.asarray(Y, float).reshape(-1), [alpha]])
+        return np.concatenate([svec(symmetric(X)), np.asarray(Y, float).reshape(-1), [alpha]])
 
     # -- preconditioning --------------------------------------------------------------
     def set_preconditioner(self, T: FloatArray) -> None:
@@ -292,12 +290,7 @@ class Problem33:
             raise RuntimeError("Clarabel refuses in-place data updates with these settings")
 
     def _make_settings(self) -> Any:
-        s = clarabel.DefaultSettings()
-        for key, value in {**DEFAULT_SETTINGS, **self._settings, **_FORCED_SETTINGS}.items():
-            if not hasattr(s, key):
-                raise ArgumentError(f"unknown Clarabel setting {key!r} in solver_options")
-            setattr(s, key, value)
-        return s
+        return clarabel_settings(DEFAULT_SETTINGS, self._settings, _FORCED_SETTINGS)
 
     # -- solve ------------------------------------------------------------------------
     def solve(self, x: FloatArray, *, scale: float = 1.0) -> ConicSolution:
@@ -311,7 +304,7 @@ class Problem33:
         t0 = time.perf_counter()
         sol = self._solver.solve()
         elapsed = time.perf_counter() - t0
-        status = _STATUS.get(str(sol.status), "solver_error")
+        status = CLARABEL_STATUS.get(str(sol.status), "solver_error")
         iters = int(sol.iterations)
         solver_time = float(getattr(sol, "solve_time", elapsed))
         if status not in ("optimal", "optimal_inaccurate"):

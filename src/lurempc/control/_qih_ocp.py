@@ -12,7 +12,8 @@ x_0 is fixed to the measured state by its bounds. Rows c_iᵀx + d_iᵀu ≤ 1 w
 non-zero coefficient become bounds on w; the others are constraints g(w) at every node
 (at x_N only the rows without input). The terminal constraint x_NᵀPx_N ≤ α closes g.
 
-This module and :mod:`lurempc.control.qih_nmpc` are the only ones importing CasADi.
+CasADi is imported here (by :func:`require_casadi`, on first use) and, for the symbolic
+forms of the library's sector functions, in :mod:`lurempc.nonlinearities`.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import numpy as np
 
 from .._validation import FloatArray
 from ..constraints import Constraints
-from ..errors import ArgumentError, MissingDependencyError, SectorError
+from ..errors import ArgumentError, ArgumentTypeError, MissingDependencyError, SectorError
 from ..system import LureSystem
 
 ca: Any = None  # the casadi module, imported on first use by require_casadi()
@@ -50,7 +51,7 @@ def require_casadi() -> Any:
             import casadi
         except ImportError as exc:
             raise MissingDependencyError(
-                "QIH-NMPC needs CasADi, an optional dependency: pip install 'lurempc[nmpc]'"
+                "QIH-NMPC needs CasADi, a dependency of lurempc that is missing here: pip install 'casadi>=3.6.5'"
             ) from exc
         ca = casadi
     return ca
@@ -76,7 +77,7 @@ def symbolic_model(nonlinearity: Any, beta: FloatArray) -> Any:
     require_casadi()
     p = int(beta.shape[0])
     if not getattr(nonlinearity, "static", True):
-        raise SectorError(
+        raise ArgumentTypeError(
             f"{nonlinearity!r} depends on time or on the state (static=False) and cannot be a "
             "prediction model: QIH-NMPC needs the exact static γ(z); pass that function instead"
         )
@@ -199,8 +200,20 @@ class ShootingOCP:
     substeps : int, RK4 steps per interval
     """
 
-    def __init__(self, system: LureSystem, gamma: Any, constraints: Constraints, Q: FloatArray,
-                 R: FloatArray, P: FloatArray, alpha: float, *, N: int, step: float, substeps: int) -> None:
+    def __init__(
+        self,
+        system: LureSystem,
+        gamma: Any,
+        constraints: Constraints,
+        Q: FloatArray,
+        R: FloatArray,
+        P: FloatArray,
+        alpha: float,
+        *,
+        N: int,
+        step: float,
+        substeps: int,
+    ) -> None:
         require_casadi()
         n, m = system.n, system.m
         self.system, self.N, self.step, self.substeps = system, N, step, substeps
@@ -215,7 +228,7 @@ class ShootingOCP:
         # MX with a mapped integrator: the generated code holds RK4 once (fast JIT builds)
         w = ca.MX.sym("w", N * (n + m) + n)
         body = ca.reshape(w[: N * (n + m)], n + m, N)
-        X, U, xN = body[:n, :], body[n:, :], w[N * (n + m):]
+        X, U, xN = body[:n, :], body[n:, :], w[N * (n + m) :]
         X_end, costs = self.integrator.map(N, "serial")(X, U)
         g = [ca.vec(X_end - ca.horzcat(X[:, 1:], xN))]
         if general:
@@ -245,8 +258,7 @@ class ShootingOCP:
     def _g_bounds(self) -> tuple[FloatArray, FloatArray]:
         lay = self.layout
         lbg = np.concatenate([np.zeros(lay.N * lay.n), np.full(lay.N * lay.r_path + lay.r_end, -np.inf)])
-        ubg = np.concatenate([np.zeros(lay.N * lay.n), np.ones(lay.N * lay.r_path + lay.r_end - 1),
-                              [self.alpha]])
+        ubg = np.concatenate([np.zeros(lay.N * lay.n), np.ones(lay.N * lay.r_path + lay.r_end - 1), [self.alpha]])
         return lbg, ubg
 
     def bounds_for(self, x0: FloatArray) -> dict[str, FloatArray]:
@@ -281,8 +293,7 @@ class ShootingOCP:
             costs.append(float(c))
         return np.array(xs), np.array(costs)
 
-    def local_law_tail(self, x_last: FloatArray, K: FloatArray | None, count: int
-                       ) -> tuple[FloatArray, FloatArray]:
+    def local_law_tail(self, x_last: FloatArray, K: FloatArray | None, count: int) -> tuple[FloatArray, FloatArray]:
         """``count`` more intervals from x_last under u = K x (zero input without K)."""
         xs, us = [x_last], []
         for _ in range(count):
@@ -333,30 +344,57 @@ def _rk4(system: LureSystem, gamma: Any, Q: FloatArray, R: FloatArray, step: flo
 def _options(kind: str, jit: bool, tolerance: float, max_iterations: int) -> dict[str, Any]:
     opts: dict[str, Any] = {"error_on_fail": False, "print_time": False}
     if jit:
-        opts.update({"jit": True, "compiler": "shell",
-                     "jit_options": {"compiler": c_compiler() or "gcc", "flags": ["-O1"], "verbose": False}})
+        opts.update(
+            {
+                "jit": True,
+                "compiler": "shell",
+                "jit_options": {"compiler": c_compiler() or "gcc", "flags": ["-O1"], "verbose": False},
+            }
+        )
     elif kind != "ipopt_cold":
         opts["expand"] = True
     if kind == "sqp":
-        opts.update({
-            "qpsol": "qrqp",
-            "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False},
-            "print_header": False, "print_iteration": False, "print_status": False,
-            "tol_pr": tolerance, "tol_du": tolerance, "max_iter": max_iterations,
-            # clip negative eigenvalues of the Lagrangian's Hessian blocks ("regularize"
-            # shifts the whole Hessian and stalls at a linear rate on this problem)
-            "convexify_strategy": "eigen-clip",
-        })
+        opts.update(
+            {
+                "qpsol": "qrqp",
+                "qpsol_options": {
+                    "print_iter": False,
+                    "print_header": False,
+                    "print_info": False,
+                    "error_on_fail": False,
+                },
+                "print_header": False,
+                "print_iteration": False,
+                "print_status": False,
+                "tol_pr": tolerance,
+                "tol_du": tolerance,
+                "max_iter": max_iterations,
+                # clip negative eigenvalues of the Lagrangian's Hessian blocks ("regularize"
+                # shifts the whole Hessian and stalls at a linear rate on this problem)
+                "convexify_strategy": "eigen-clip",
+            }
+        )
         return opts
-    ipopt: dict[str, Any] = {"print_level": 0, "sb": "yes", "tol": tolerance, "max_iter": max_iterations,
-                            "bound_relax_factor": 0.0}  # bounds as given (|u| <= 1.5, not 1.5 + 1e-8)
+    ipopt: dict[str, Any] = {
+        "print_level": 0,
+        "sb": "yes",
+        "tol": tolerance,
+        "max_iter": max_iterations,
+        "bound_relax_factor": 0.0,
+    }  # bounds as given (|u| <= 1.5, not 1.5 + 1e-8)
     if kind == "ipopt":
         push = 1e-9
-        ipopt.update({"warm_start_init_point": "yes", "warm_start_bound_push": push,
-                      "warm_start_bound_frac": push, "warm_start_slack_bound_frac": push,
-                      "warm_start_slack_bound_push": push, "warm_start_mult_bound_push": push,
-                      "mu_init": 1e-6})
+        ipopt.update(
+            {
+                "warm_start_init_point": "yes",
+                "warm_start_bound_push": push,
+                "warm_start_bound_frac": push,
+                "warm_start_slack_bound_frac": push,
+                "warm_start_slack_bound_push": push,
+                "warm_start_mult_bound_push": push,
+                "mu_init": 1e-6,
+            }
+        )
     opts["ipopt"] = ipopt
     return opts
 
@@ -373,8 +411,9 @@ def clean_duals(lam: FloatArray) -> FloatArray:
     return out
 
 
-def solve(solver: Any, bounds: dict[str, FloatArray], w0: FloatArray, lam_x0: FloatArray | None,
-          lam_g0: FloatArray | None) -> tuple[dict[str, FloatArray], dict[str, Any]]:
+def solve(
+    solver: Any, bounds: dict[str, FloatArray], w0: FloatArray, lam_x0: FloatArray | None, lam_g0: FloatArray | None
+) -> tuple[dict[str, FloatArray], dict[str, Any]]:
     """Call an nlpsol; numpy results and its stats."""
     args: dict[str, Any] = dict(bounds, x0=w0)
     if lam_x0 is not None:
@@ -389,6 +428,11 @@ def solve(solver: Any, bounds: dict[str, FloatArray], w0: FloatArray, lam_x0: Fl
 def violation(bounds: dict[str, FloatArray], res: dict[str, FloatArray]) -> float:
     """Largest violation of the bounds and constraints by a solution (absolute)."""
     w, g = res["x"], res["g"]
-    return float(max(np.max(bounds["lbx"] - w, initial=0.0), np.max(w - bounds["ubx"], initial=0.0),
-                     np.max(bounds["lbg"] - g, initial=0.0), np.max(g - bounds["ubg"], initial=0.0)))
-
+    return float(
+        max(
+            np.max(bounds["lbx"] - w, initial=0.0),
+            np.max(w - bounds["ubx"], initial=0.0),
+            np.max(bounds["lbg"] - g, initial=0.0),
+            np.max(g - bounds["ubg"], initial=0.0),
+        )
+    )

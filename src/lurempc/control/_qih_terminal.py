@@ -29,15 +29,32 @@ def terminal_data(terminal: Any, n: int, m: int) -> tuple[FloatArray, float, Flo
     return P, alpha, None if K is None else frozen(as_matrix("terminal.K", K, (m, n)))
 
 
-def verify_terminal(system: LureSystem, constraints: Constraints, Q: FloatArray, R: FloatArray, terminal: Any,
-                     P: FloatArray, alpha: float, K: FloatArray | None) -> None:
+def verify_terminal(
+    system: LureSystem,
+    constraints: Constraints,
+    Q: FloatArray,
+    R: FloatArray,
+    terminal: Any,
+    P: FloatArray,
+    alpha: float,
+    K: FloatArray | None,
+) -> None:
     """Raise unless (26)–(27) hold for this plant, constraints and cost at X = αP⁻¹ (Theorem 2)."""
     tau = getattr(terminal, "tau", None)
     if K is None or tau is None:
         raise ArgumentTypeError(
             "terminal needs K and tau to be verified (a FeedbackDesign from design_terminal_region); "
-            "pass check_terminal=False to use a P and alpha without a certificate")
+            "pass check_terminal=False to use a P and alpha without a certificate"
+        )
     X = alpha * np.linalg.inv(P)
-    cert = certify(system, constraints, 0.5 * (X + X.T), K, alpha, positive_scalar("terminal.tau", tau),
-                   Q_half=symmetric_sqrt(Q), R_half=symmetric_sqrt(R))
+    cert = certify(
+        system,
+        constraints,
+        0.5 * (X + X.T),
+        K,
+        alpha,
+        positive_scalar("terminal.tau", tau),
+        Q_half=symmetric_sqrt(Q),
+        R_half=symmetric_sqrt(R),
+    )
     cert.require("QIH-NMPC terminal ingredients (Theorem 2 for this system, constraints, Q and R)")

@@ -19,12 +19,29 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_float_array, frozen, positive_scalar
+from ..constraints import Constraints
 from ..errors import ArgumentError, DimensionError
+from ..system import LureSystem
 
-__all__ = ["ControlLaw", "Controller", "SampleTime", "sampling_instants"]
+__all__ = [
+    "ControlLaw",
+    "Controller",
+    "SampleTime",
+    "sampling_instants",
+    "check_sample_time",
+    "certified_plant",
+    "MAX_SAMPLES",
+    "GRID_RTOL",
+]
 
 SampleTime = float | Sequence[float] | None
 """A sampling period, an increasing sequence of sampling instants, or None (continuous)."""
+
+MAX_SAMPLES = 10_000_000
+"""Largest number of sampling instants of one run (t_final / sample_time)."""
+
+GRID_RTOL = 1e-12
+"""A time within this fraction of a period below k·period counts as reaching it."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,6 +117,37 @@ class Controller(Protocol):
         ...
 
 
+def check_sample_time(sample_time: Any, *, required: bool = False) -> float | tuple[float, ...] | None:
+    """A controller's ``sample_time`` checked: a period > 0, increasing instants from 0, or None.
+
+    Raises
+    ------
+    ArgumentError
+        If a period is ≤ 0 or not finite, a sequence is not increasing from 0.0, or
+        ``required`` and it is None.
+    """
+    if sample_time is None:
+        if required:
+            raise ArgumentError("sample_time is required: a period > 0 or the sampling instants")
+        return None
+    if np.isscalar(sample_time) or isinstance(sample_time, bool):
+        return positive_scalar("sample_time", sample_time)
+    return tuple(float(v) for v in sampling_instants(sample_time, np.inf))
+
+
+def certified_plant(controller: object) -> tuple[LureSystem, Constraints] | None:
+    """The (system, constraints) a controller's certificate was verified for, or None.
+
+    Certified controllers (built from a design, a table, or solving (33) online) expose
+    them as ``certified_for``; :func:`~lurempc.simulate` refuses to run them on another plant.
+    """
+    bound = getattr(controller, "certified_for", None)
+    if bound is None:
+        return None
+    system, constraints = bound
+    return system, constraints
+
+
 def sampling_instants(sample_time: SampleTime, t_final: float) -> FloatArray:
     """The sampling instants in [0, t_final) for a controller's ``sample_time``.
 
@@ -117,7 +165,12 @@ def sampling_instants(sample_time: SampleTime, t_final: float) -> FloatArray:
         return np.zeros(1)
     if np.isscalar(sample_time):
         T = positive_scalar("sample_time", sample_time)
-        k = int(np.ceil(t_final / T - 1e-12))
+        k = int(np.ceil(t_final / T - GRID_RTOL))
+        if k > MAX_SAMPLES:
+            raise ArgumentError(
+                f"t_final / sample_time = {t_final / T:.3g} sampling instants exceed the limit "
+                f"{MAX_SAMPLES}: shorten t_final or lengthen sample_time"
+            )
         return np.arange(max(k, 1)) * T
     inst = as_float_array("sample_time", sample_time).reshape(-1)
     if inst.size == 0 or inst[0] != 0.0 or np.any(np.diff(inst) <= 0.0):

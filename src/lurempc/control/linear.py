@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from numpy.typing import ArrayLike
 
-from .._validation import FloatArray, as_matrix, frozen
+from .._validation import FloatArray, as_bool, as_matrix, frozen, require_type
+from ..constraints import Constraints
+from ..design.result import FeedbackDesign
 from ..ellipsoid import Ellipsoid
-from ..errors import ArgumentTypeError, DimensionError, OutsideRegionError
-from .base import ControlLaw, SampleTime, sampling_instants
+from ..errors import DimensionError, OutsideRegionError
+from ..system import LureSystem
+from .base import ControlLaw, SampleTime, check_sample_time
 
 __all__ = ["LinearFeedback", "REGION_RTOL"]
 
@@ -18,10 +21,14 @@ REGION_RTOL = 1e-9
 class LinearFeedback:
     """Static state feedback u = K x (eq. 5), e.g. the law of Theorem 1.
 
+    Build it from a design with :meth:`from_design`: the controller then knows the plant
+    and constraints it is certified for, and :func:`~lurempc.simulate` refuses another plant.
+
     Parameters
     ----------
     K : array_like, shape (m, n)
-        Gain, the paper's sign (u = K x, not u = −K x).
+        Gain, the paper's sign (u = K x). A python-control gain (``control.lqr``
+        returns K for u = −K x) is passed as ``LinearFeedback(-K)``.
     sample_time : float or sequence, optional
         With a sample time the gain is still applied continuously (u = K x(t)); the
         instants only mark when the law is (re)issued. None (default) is continuous.
@@ -38,17 +45,33 @@ class LinearFeedback:
 
     def __init__(self, K: ArrayLike, *, sample_time: SampleTime = None, region: Ellipsoid | None = None) -> None:
         self.K: FloatArray = frozen(as_matrix("K", K, (None, None)))
-        if sample_time is not None:
-            sampling_instants(sample_time, 1.0)  # validates a period or a sequence
+        self._sample_time = check_sample_time(sample_time)
         if region is not None:
-            if not isinstance(region, Ellipsoid):
-                raise ArgumentTypeError(f"region must be an Ellipsoid, got {type(region).__name__}")
+            require_type("region", region, Ellipsoid, " (a design's ellipsoid)")
             if region.n != self.K.shape[1]:
                 raise DimensionError(f"region is {region.n}-dimensional but K has {self.K.shape[1]} columns")
-        self._sample_time = sample_time
         self.region = region
+        self.certified_for: tuple[LureSystem, Constraints] | None = None
         self._law = ControlLaw(gain=self.K, info={"fallback": False})
         self._started = False
+
+    @classmethod
+    def from_design(
+        cls, design: FeedbackDesign, *, sample_time: SampleTime = None, check_region: bool = True
+    ) -> LinearFeedback:
+        """The law u = K x of a verified design (Theorem 1 or 2), bound to the design's plant.
+
+        With ``check_region`` (default) a run that starts outside ``design.ellipsoid`` raises
+        :class:`~lurempc.errors.OutsideRegionError`.
+        """
+        require_type("design", design, FeedbackDesign, " (from design_linear_feedback or design_terminal_region)")
+        ctrl = cls(
+            design.K,
+            sample_time=sample_time,
+            region=design.ellipsoid if as_bool("check_region", check_region) else None,
+        )
+        ctrl.certified_for = (design.system, design.constraints)
+        return ctrl
 
     @property
     def sample_time(self) -> SampleTime:

@@ -10,10 +10,10 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .._validation import FloatArray
-from ..design.offline import LookupTable, bisect_index
-from ..errors import ArgumentTypeError, OutsideRegionError
-from .base import ControlLaw, SampleTime, as_state, sampling_instants
+from .._validation import FloatArray, require_type
+from ..errors import OutsideRegionError
+from ..lookup import LookupTable, bisect_index
+from .base import ControlLaw, SampleTime, as_state, check_sample_time
 
 __all__ = ["OfflineMPC", "EXIT_RTOL"]
 
@@ -57,9 +57,11 @@ class OfflineMPC:
 
     Notes
     -----
-    ``law`` is the online step: everything is precomputed here (the P_j stacked
-    into one (N·n, n) array, the thresholds, one :class:`ControlLaw` per index), so a
-    call costs two small matrix products and a bisection over N floats (a few µs).
+    ``law`` is the online step: everything is precomputed (the P_j stacked into one
+    (N·n, n) array by the table, the thresholds, one :class:`ControlLaw` per index), so
+    a call costs two small matrix products and a bisection over N floats (a few µs).
+    The controller is bound to the table's plant and constraints (``certified_for``):
+    :func:`~lurempc.simulate` refuses to run it on another plant.
 
     Raises
     ------
@@ -75,23 +77,13 @@ class OfflineMPC:
     """
 
     def __init__(self, table: LookupTable, *, sample_time: SampleTime = None) -> None:
-        if not isinstance(table, LookupTable):
-            raise ArgumentTypeError(
-                f"table must be a LookupTable (from design_offline_table or LookupTable.load), "
-                f"got {type(table).__name__}"
-            )
-        if sample_time is not None:
-            sampling_instants(sample_time, 1.0)  # validates a period or a sequence
+        require_type("table", table, LookupTable, " (from design_offline_table or LookupTable.load)")
+        self._sample_time = check_sample_time(sample_time)
         self.table = table
-        self._sample_time = sample_time
-        N, n = table.n_ellipsoids, table.system.n
-        self._n = n
-        self._N = N
-        self._P2 = np.ascontiguousarray(table.P.reshape(N * n, n))
+        self.certified_for = (table.system, table.constraints)
+        self._n, self._N = table.system.n, table.n_ellipsoids
         self._levels: list[float] = table.levels.tolist()
-        self._laws = tuple(
-            tuple(self._make_law(j, restarted) for j in range(N)) for restarted in (False, True)
-        )
+        self._laws = tuple(tuple(self._make_law(j, restarted) for j in range(self._N)) for restarted in (False, True))
         self._index = 0
 
     def _make_law(self, j: int, restarted: bool) -> ControlLaw:
@@ -102,8 +94,9 @@ class OfflineMPC:
             if j < self._N - 1:
                 P_next, a_next = np.array(self.table.P[j + 1]), float(self.table.alpha[j + 1])
 
-                def switch(x: FloatArray, P: FloatArray = P_next, a: float = a_next,
-                           Pj: FloatArray = P_j, aj: float = a_j) -> float:
+                def switch(
+                    x: FloatArray, P: FloatArray = P_next, a: float = a_next, Pj: FloatArray = P_j, aj: float = a_j
+                ) -> float:
                     # enters E_{j+1}, or leaves E_j (impossible for γ in the sector)
                     return min(float(x @ P @ x) / a - 1.0, 1.0 + EXIT_RTOL - float(x @ Pj @ x) / aj)
             else:
@@ -148,7 +141,7 @@ class OfflineMPC:
         """
         if type(x) is not np.ndarray or x.shape != (self._n,) or x.dtype != np.float64:
             x = as_state("x", x, self._n)
-        values = ((self._P2 @ x).reshape(self._N, self._n) @ x).tolist()
+        values = self.table.quadratic_values(x)
         levels = self._levels
         if not values[0] <= levels[0]:
             raise self._outside(t, x, values[0])

@@ -11,9 +11,9 @@ with ū piecewise constant on the sampling grid, and applies the first piece on
 (:func:`~lurempc.design_terminal_region`). Only this scheme needs γ exactly; on a plant
 whose γ differs from the model the guarantees of Sec. 5 are lost.
 
-CasADi is an optional dependency (``pip install 'lurempc[nmpc]'``), imported when a
-controller is built. The transcription (multiple shooting, RK4 with cost quadrature) is
-in :mod:`lurempc.control._qih_ocp`.
+CasADi (a dependency of lurempc) is imported when a controller is built. The
+transcription (multiple shooting, RK4 with cost quadrature) is in
+:mod:`lurempc.control._qih_ocp`.
 """
 
 from __future__ import annotations
@@ -25,9 +25,10 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .._problem import check_problem
 from .._validation import FloatArray, as_matrix, as_symmetric, frozen, positive_scalar
 from ..constraints import Constraints
-from ..errors import ArgumentError, InfeasibleError, SolverError
+from ..errors import ArgumentError, InfeasibleStateError, SolverError
 from ..system import LureSystem
 from . import _qih_ocp as ocp_
 from ._qih_terminal import terminal_data, verify_terminal
@@ -112,7 +113,7 @@ class QIHNMPC:
     and ``solve_time`` (s), ``iterations``, ``status``, ``solver``, ``fallback``,
     ``retried``, ``cost``, ``terminal_value`` (x_NᵀPx_N), ``alpha`` and ``input_clipped`` (how much of
     u_0 was clipped to its bounds: a solver-tolerance excursion). An infeasible
-    first problem raises :class:`InfeasibleError`.
+    first problem raises :class:`~lurempc.errors.InfeasibleStateError` (as for :class:`~lurempc.RobustMPC`).
 
     Examples
     --------
@@ -147,8 +148,10 @@ class QIHNMPC:
         check_terminal: bool = True,
     ) -> None:
         ocp_.require_casadi()
+        check_problem(system, constraints, what="QIHNMPC")
         n, m = system.n, system.m
-        constraints.check_dimensions(n, m)
+        self.system, self.constraints = system, constraints
+        self.certified_for = (system, constraints)
         Q_ = as_symmetric("Q", Q, n, definite="psd")
         R_ = as_symmetric("R", R, m, definite="pd")
         self.P, self.alpha, self.K = terminal_data(terminal, n, m)
@@ -171,8 +174,9 @@ class QIHNMPC:
             raise ArgumentError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
         tol = positive_scalar("tolerance", tolerance)
         gamma = ocp_.symbolic_model(nonlinearity, system.beta)
-        self._ocp = ocp_.ShootingOCP(system, gamma, constraints, Q_, R_, self.P, self.alpha,
-                                     N=N, step=self._sample_time, substeps=int(substeps))
+        self._ocp = ocp_.ShootingOCP(
+            system, gamma, constraints, Q_, R_, self.P, self.alpha, N=N, step=self._sample_time, substeps=int(substeps)
+        )
         self._settings = {"tolerance": tol, "max_iterations": int(max_iterations)}
         self._cold = self._ocp.build_solver("ipopt_cold", jit=False, **self._settings)
         self._primary_kind = "ipopt" if solver == "ipopt" else "sqp"
@@ -184,16 +188,22 @@ class QIHNMPC:
         compiler = ocp_.c_compiler()
         want = compiler is not None if jit is None else bool(jit)
         if want and compiler is None:
-            warnings.warn("jit=True but no C compiler (gcc, clang, cc) was found: using uncompiled "
-                          "functions", RuntimeWarning, stacklevel=3)
+            warnings.warn(
+                "jit=True but no C compiler (gcc, clang, cc) was found: using uncompiled functions",
+                RuntimeWarning,
+                stacklevel=3,
+            )
             want = False
         if want:
             try:
                 self._primary = self._ocp.build_solver(self._primary_kind, jit=True, **self._settings)
                 return True
             except RuntimeError as exc:
-                warnings.warn(f"JIT compilation failed ({str(exc).splitlines()[0]}): using uncompiled "
-                              "functions", RuntimeWarning, stacklevel=3)
+                warnings.warn(
+                    f"JIT compilation failed ({str(exc).splitlines()[0]}): using uncompiled functions",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
         self._primary = self._ocp.build_solver(self._primary_kind, jit=False, **self._settings)
         return False
 
@@ -235,7 +245,7 @@ class QIHNMPC:
 
         Raises
         ------
-        InfeasibleError
+        InfeasibleStateError
             If the first problem after ``reset`` is infeasible (x0 may lie outside the
             feasible region of the horizon and terminal constraint).
         SolverError
@@ -292,7 +302,7 @@ class QIHNMPC:
     def _initial_guess(self, x: FloatArray) -> FloatArray:
         """Roll the model out under the local law, clipped to the input bounds."""
         lay, ocp = self._ocp.layout, self._ocp
-        lo, hi = ocp.lbw[lay.n: lay.block], ocp.ubw[lay.n: lay.block]
+        lo, hi = ocp.lbw[lay.n : lay.block], ocp.ubw[lay.n : lay.block]
         xs, us = [x], []
         for _ in range(lay.N):
             u = np.clip(self.K @ xs[-1], lo, hi) if self.K is not None else np.zeros(lay.m)
@@ -321,30 +331,56 @@ class QIHNMPC:
         X, U = self._ocp.layout.split_w(w)
         tv = float(X[-1] @ self.P @ X[-1])
         times = t + self._sample_time * np.arange(self._ocp.N + 1)
-        return QIHPlan(t=frozen(times), x=frozen(X), u=frozen(U), cost=cost, terminal_value=tv,
-                       alpha=self.alpha, fallback=fallback)
+        return QIHPlan(
+            t=frozen(times), x=frozen(X), u=frozen(U), cost=cost, terminal_value=tv, alpha=self.alpha, fallback=fallback
+        )
 
-    def _info(self, start: float, solve_time: float, iterations: int, status: str, tried: list[str],
-              plan: QIHPlan) -> dict[str, Any]:
+    def _info(
+        self, start: float, solve_time: float, iterations: int, status: str, tried: list[str], plan: QIHPlan
+    ) -> dict[str, Any]:
         return {
-            "wall_time": time.perf_counter() - start, "solve_time": solve_time, "iterations": iterations,
-            "status": status, "solver": self._solver_label(tried[-1]), "fallback": plan.fallback,
-            "retried": len(tried) > 1, "cost": plan.cost, "terminal_value": plan.terminal_value,
+            "wall_time": time.perf_counter() - start,
+            "solve_time": solve_time,
+            "iterations": iterations,
+            "status": status,
+            "solver": self._solver_label(tried[-1]),
+            "fallback": plan.fallback,
+            "retried": len(tried) > 1,
+            "cost": plan.cost,
+            "terminal_value": plan.terminal_value,
             "alpha": self.alpha,
         }
 
     def _solver_label(self, kind: str) -> str:
         return SOLVER_NAMES[kind] + (" (jit)" if kind == self._primary_kind and self.jit else "")
 
-    def _accept(self, t: float, res: dict[str, FloatArray], start: float, solve_time: float,
-                iterations: int, status: str, tried: list[str]) -> ControlLaw:
+    def _accept(
+        self,
+        t: float,
+        res: dict[str, FloatArray],
+        start: float,
+        solve_time: float,
+        iterations: int,
+        status: str,
+        tried: list[str],
+    ) -> ControlLaw:
         plan = self._make_plan(t, res["x"], float(res["f"][0]), fallback=False)
         info = self._info(start, solve_time, iterations, status, tried, plan)
         self._prev, self._plan = (res, t), plan
         return self._issue(plan, info)
 
-    def _fall_back(self, t: float, w0: FloatArray, lam_x: Any, lam_g: Any, start: float,
-                   solve_time: float, iterations: int, status: str, tried: list[str]) -> ControlLaw:
+    def _fall_back(
+        self,
+        t: float,
+        w0: FloatArray,
+        lam_x: Any,
+        lam_g: Any,
+        start: float,
+        solve_time: float,
+        iterations: int,
+        status: str,
+        tried: list[str],
+    ) -> ControlLaw:
         plan = self._make_plan(t, w0, float("nan"), fallback=True)
         info = self._info(start, solve_time, iterations, status, tried, plan)
         self._prev, self._plan = ({"x": w0, "lam_x": lam_x, "lam_g": lam_g}, t), plan
@@ -354,22 +390,28 @@ class QIHNMPC:
         """The first input of the plan, inside its simple bounds; the amount removed (a
         solver-tolerance excursion, ~1e-9) is recorded as ``info['input_clipped']``."""
         lay, ocp = self._ocp.layout, self._ocp
-        u = np.clip(plan.u[0], ocp.lbw[lay.n: lay.block], ocp.ubw[lay.n: lay.block])
+        u = np.clip(plan.u[0], ocp.lbw[lay.n : lay.block], ocp.ubw[lay.n : lay.block])
         info["input_clipped"] = float(np.abs(u - plan.u[0]).max())
         return ControlLaw(input=u, info=info)
 
     def _raise_first(self, x: FloatArray, status: str) -> None:
         where = f"from x0={np.round(x, 6).tolist()}"
         if status in ocp_.INFEASIBLE_STATUSES:
-            raise InfeasibleError(
+            raise InfeasibleStateError(
                 f"QIH-NMPC: the first optimal control problem {where} is infeasible ({status}): x0 may be "
                 f"outside the feasible region (states that can reach x'Px <= alpha={self.alpha:g} within "
                 f"horizon={self.horizon:g} s under the constraints); start closer to the origin or use a "
-                "longer horizon", status=status)
+                "longer horizon",
+                status=status,
+            )
         raise SolverError(
             f"QIH-NMPC: the first optimal control problem {where} was not solved ({status}); try "
-            "solver='ipopt' or a larger max_iterations", status=status)
+            "solver='ipopt' or a larger max_iterations",
+            status=status,
+        )
 
     def __repr__(self) -> str:
-        return (f"QIHNMPC(horizon={self.horizon:g}, sample_time={self._sample_time:g}, N={self._ocp.N}, "
-                f"solver={self.solver!r}, jit={self.jit})")
+        return (
+            f"QIHNMPC(horizon={self.horizon:g}, sample_time={self._sample_time:g}, N={self._ocp.N}, "
+            f"solver={self.solver!r}, jit={self.jit})"
+        )

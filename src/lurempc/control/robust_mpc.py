@@ -1,4 +1,4 @@
-r"""Theorem 3: the robust LMI-based NMPC, solved online at each sampling instant (SPEC §6).
+r"""Theorem 3: the robust LMI-based NMPC, solved online at each sampling instant.
 
 At each sampling instant t_k the controller solves the SDP (33) for the measured state
 x_k = x(t_k),
@@ -35,14 +35,16 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import lmi
-from .._validation import FloatArray, as_symmetric, positive_scalar
+from .._problem import check_problem
+from .._solver import INFEASIBLE_STATUSES, check_solver_options
+from .._validation import FloatArray, as_symmetric, nonnegative_scalar, positive_scalar, symmetric
 from ..certify import ROW_TOL, SOLVE_MARGIN, Certificate, certify
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
-from ..errors import ArgumentError, OutsideRegionError, SolverError, VerificationError
+from ..errors import InfeasibleStateError, SolverError, VerificationError
 from ..system import LureSystem
 from ._conic import ConicSolution, Problem33
-from .base import ControlLaw, SampleTime, as_state, sampling_instants
+from .base import ControlLaw, SampleTime, as_state, check_sample_time
 
 __all__ = ["RobustMPC", "ALPHA_FLOOR_RATIO", "ALPHA_FLOOR_MIN"]
 
@@ -96,9 +98,10 @@ class RobustMPC:
 
     Raises
     ------
-    OutsideRegionError
+    InfeasibleStateError
         From the first ``law`` call of a run if (33) is infeasible there: x_0 lies
-        outside every ellipsoid that (33c)–(33d) admit.
+        outside every ellipsoid that (33c)–(33d) admit (an ``OutsideRegionError`` and an
+        ``InfeasibleError``, as for :class:`~lurempc.QIHNMPC`).
     SolverError, VerificationError
         From the first ``law`` call of a run if the solver fails or its answer fails
         verification (later failures fall back instead).
@@ -132,19 +135,18 @@ class RobustMPC:
         alpha_floor: float | None = None,
         solver_options: dict[str, Any] | None = None,
     ) -> None:
-        constraints.check_dimensions(system.n, system.m)
+        rows = check_problem(system, constraints, what="RobustMPC")
         self.system, self.constraints = system, constraints
+        self.certified_for = (system, constraints)
         self.Q = as_symmetric("Q", Q, system.n, definite="psd")
         self.R = as_symmetric("R", R, system.m, definite="pd")
         self.tau = positive_scalar("tau", tau)
-        self._sample_time = _check_sample_time(sample_time)
-        if alpha_floor is not None and not (isinstance(alpha_floor, int | float | np.floating)
-                                            and np.isfinite(alpha_floor) and alpha_floor >= 0.0):
-            raise ArgumentError(f"alpha_floor must be a finite number >= 0 (or None), got {alpha_floor!r}")
-        self.alpha_floor = None if alpha_floor is None else float(alpha_floor)
+        self._sample_time = check_sample_time(sample_time, required=True)
+        self.alpha_floor = None if alpha_floor is None else nonnegative_scalar("alpha_floor", alpha_floor)
         self._Qh, self._Rh = lmi.symmetric_sqrt(self.Q), lmi.symmetric_sqrt(self.R)
-        self._problem = Problem33(system, constraints, tau=self.tau, Q_half=self._Qh,
-                                  R_half=self._Rh, settings=solver_options)
+        self._problem = Problem33(
+            system, rows, tau=self.tau, Q_half=self._Qh, R_half=self._Rh, settings=check_solver_options(solver_options)
+        )
         self.reset()
 
     # -- Controller protocol ----------------------------------------------------------
@@ -190,11 +192,13 @@ class RobustMPC:
         if cert is None or not cert.ok or (sol.status != "optimal" and not first):
             if first:
                 self._raise_first(sol, cert, xk)
-            return self._issue(xk, t0, status=sol.status, fallback=True,
-                               solver_time=sol.solver_time, iterations=sol.iterations)
+            return self._issue(
+                xk, t0, status=sol.status, fallback=True, solver_time=sol.solver_time, iterations=sol.iterations
+            )
         self._accept(sol)
-        return self._issue(xk, t0, status=sol.status, fallback=False,
-                           solver_time=sol.solver_time, iterations=sol.iterations)
+        return self._issue(
+            xk, t0, status=sol.status, fallback=False, solver_time=sol.solver_time, iterations=sol.iterations
+        )
 
     # -- state of the controller ------------------------------------------------------
     @property
@@ -219,8 +223,17 @@ class RobustMPC:
         if sol.X is None or sol.K is None or sol.alpha is None:
             return None
         try:
-            return certify(self.system, self.constraints, sol.X, sol.K, sol.alpha, self.tau,
-                           Q_half=self._Qh, R_half=self._Rh, point=xk)
+            return certify(
+                self.system,
+                self.constraints,
+                sol.X,
+                sol.K,
+                sol.alpha,
+                self.tau,
+                Q_half=self._Qh,
+                R_half=self._Rh,
+                point=xk,
+            )
         except (np.linalg.LinAlgError, ValueError):  # singular X, non-finite K
             return None
 
@@ -230,7 +243,7 @@ class RobustMPC:
         X, K, alpha = sol.X, sol.K, float(sol.alpha)
         self._X, self._K, self._alpha = X, K, alpha
         Xinv = np.linalg.inv(X)
-        self._Xinv = 0.5 * (Xinv + Xinv.T)
+        self._Xinv = symmetric(Xinv)
         self._ellipsoid = None  # built when asked for
         if not self._scaled:
             # Exact rescaling of the problem by the first solution (see _conic).
@@ -246,23 +259,31 @@ class RobustMPC:
     def _level(self, xk: FloatArray) -> float:
         return float(xk @ self._Xinv @ xk)  # type: ignore[operator]
 
-    def _issue(self, xk: FloatArray, t0: float, *, status: str, fallback: bool,
-               solver_time: float, iterations: int) -> ControlLaw:
+    def _issue(
+        self, xk: FloatArray, t0: float, *, status: str, fallback: bool, solver_time: float, iterations: int
+    ) -> ControlLaw:
         level = self._level(xk)
         info = {
-            "alpha": self._alpha, "status": status, "fallback": fallback, "frozen": self._frozen,
-            "solver_time": solver_time, "iterations": iterations, "level": level,
-            "certified": bool(level <= 1.0 + ROW_TOL), "wall_time": time.perf_counter() - t0,
+            "alpha": self._alpha,
+            "status": status,
+            "fallback": fallback,
+            "frozen": self._frozen,
+            "solver_time": solver_time,
+            "iterations": iterations,
+            "level": level,
+            "certified": bool(level <= 1.0 + ROW_TOL),
+            "wall_time": time.perf_counter() - t0,
         }
         return ControlLaw(gain=self._K, info=MappingProxyType(info))
 
     def _raise_first(self, sol: ConicSolution, cert: Certificate | None, xk: FloatArray) -> None:
         where = np.array2string(xk, precision=4)
-        if sol.status in ("infeasible", "infeasible_inaccurate"):
-            raise OutsideRegionError(
+        if sol.status in INFEASIBLE_STATUSES:
+            raise InfeasibleStateError(
                 f"RobustMPC: the SDP (33) is infeasible at x = {where}: the state lies outside "
                 "every ellipsoid that (33c)-(33d) admit for this tau. Start closer to the origin, "
-                "try another tau, or relax the constraints."
+                "try another tau, or relax the constraints.",
+                status=sol.status,
             )
         if cert is not None and not cert.ok:
             raise VerificationError(
@@ -277,14 +298,4 @@ class RobustMPC:
         )
 
     def __repr__(self) -> str:
-        return (f"RobustMPC(n={self.system.n}, m={self.system.m}, tau={self.tau:g}, "
-                f"sample_time={self._sample_time!r})")
-
-
-def _check_sample_time(sample_time: Any) -> float | tuple[float, ...]:
-    if sample_time is None:
-        raise ArgumentError("RobustMPC needs sample_time: a period > 0 or the sampling instants")
-    if np.isscalar(sample_time):
-        return positive_scalar("sample_time", sample_time)
-    inst = sampling_instants(sample_time, np.inf)
-    return tuple(float(v) for v in inst)
+        return f"RobustMPC(n={self.system.n}, m={self.system.m}, tau={self.tau:g}, sample_time={self._sample_time!r})"

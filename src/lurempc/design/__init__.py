@@ -1,13 +1,12 @@
 """Verified LMI designs: Theorem 1, Theorem 2 and Algorithm 1."""
 
 from .linear import design_linear_feedback
-from .offline import LookupTable, design_offline_table
+from .offline import design_offline_table
 from .result import FeedbackDesign
 from .terminal import design_terminal_region
 
 __all__ = [
     "FeedbackDesign",
-    "LookupTable",
     "design_linear_feedback",
     "design_offline_table",
     "design_terminal_region",

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from .._solver import check_solver_options
 from .._validation import positive_scalar
 from ..constraints import Constraints
 from ..system import LureSystem
-from .ellipsoid_design import check_problem, max_volume_design
+from ._ellipsoid_design import check_design_problem, max_volume_design
 from .result import FeedbackDesign
 
 __all__ = ["design_linear_feedback"]
@@ -50,7 +51,8 @@ def design_linear_feedback(
     Raises
     ------
     InfeasibleError
-        If (9)–(10) have no solution (no linear law is certified).
+        If (9)–(10) have no solution (no linear law is certified), e.g. because the plant
+        is not stabilizable (the message names the mode).
     VerificationError
         If the solver's answer fails the independent check.
     DimensionError
@@ -68,7 +70,7 @@ def design_linear_feedback(
     >>> round(d.log_det, 2)
     10.09
     """
-    check_problem(system, constraints)
+    check_design_problem(system, constraints, "Theorem 1")
+    check_solver_options(solver_options)
     t = TAU_DEFAULT if tau is None else positive_scalar("tau", tau)
-    return max_volume_design(system, constraints, tau=t, theorem="Theorem 1",
-                             solver_options=solver_options)
+    return max_volume_design(system, constraints, tau=t, theorem="Theorem 1", solver_options=solver_options)

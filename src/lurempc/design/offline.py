@@ -8,7 +8,7 @@ Offline, for j = 0..N−1:
   (33b) x_j ∈ E_j, (33c) = (26), (33d) = (27), with the nesting LMI (42)
   X_j ⪯ X_{j−1}, so E_j ⊆ E_{j−1}.
 
-One CVXPY problem (:func:`lurempc.design.sdp.build_problem`, DPP) is built for all
+One CVXPY problem (DPP parameters) is built for all
 j ≥ 1 and re-solved with its parameters ``point`` = x_j and ``X_outer`` = X_{j−1}.
 Every entry is verified independently (:func:`lurempc.certify.certify`: the decrease
 LMI (26), the constraint rows, x_j ∈ E_j, and E_j ⊆ E_{j−1}) before the table is
@@ -18,30 +18,42 @@ returned. Algorithm 2 (the online look-up) is :class:`lurempc.control.OfflineMPC
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import lmi
-from .._validation import FloatArray, as_integer, as_matrix, as_symmetric, as_vector, positive_scalar
+from .._logging import progress as progress_bar
+from .._solver import check_solver_options
+from .._validation import (
+    FloatArray,
+    as_bool,
+    as_integer,
+    as_matrix,
+    as_symmetric,
+    as_vector,
+    positive_scalar,
+    shape_matrix,
+    symmetric,
+)
 from ..certify import certify
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
 from ..errors import ArgumentError, DimensionError, OutsideRegionError
+from ..lookup import LookupTable
 from ..system import LureSystem
-from . import sdp
-from .ellipsoid_design import check_alpha_max, check_problem, max_volume_design
-from .table import BOUNDARY_RTOL, LookupTable, _alpha_shape, bisect_index
+from . import _sdp as sdp
+from ._ellipsoid_design import check_alpha_max, check_design_problem, max_volume_design
+from .result import FeedbackDesign
 
-__all__ = ["LookupTable", "design_offline_table", "bisect_index", "BOUNDARY_RTOL", "FIRST_POINT_FRACTION"]
+__all__ = ["design_offline_table", "FIRST_POINT_FRACTION"]
 
 FIRST_POINT_FRACTION = 0.999
 """Default x_1 = FIRST_POINT_FRACTION × (the boundary point of E_0 along ``direction``).
 The paper puts x_1 on the boundary; with the solver's back-off on (33b) and (42) a point
 exactly on ∂E_0 is infeasible, so it is moved just inside."""
-
-
 
 
 def _default_points(E0: Ellipsoid, N: int, direction: ArrayLike | None) -> FloatArray:
@@ -69,6 +81,7 @@ def design_offline_table(
     direction: ArrayLike | None = None,
     alpha_max: float | None = None,
     solver_options: dict[str, Any] | None = None,
+    progress: bool = False,
 ) -> LookupTable:
     r"""Nested invariant ellipsoids and gains for offline robust NMPC (Algorithm 1).
 
@@ -107,6 +120,8 @@ def design_offline_table(
         Bound α_0 ≤ α_max for E_0 (Remark 3).
     solver_options : dict, optional
         Passed to Clarabel.
+    progress : bool
+        Show a progress bar (each entry is logged to ``logging.getLogger("lurempc")`` in any case).
 
     Returns
     -------
@@ -125,7 +140,7 @@ def design_offline_table(
 
     See Also
     --------
-    lurempc.control.OfflineMPC : Algorithm 2, the online look-up.
+    OfflineMPC : Algorithm 2, the online look-up.
     design_terminal_region : problem (31) alone (Theorem 2).
 
     Examples
@@ -138,56 +153,95 @@ def design_offline_table(
     (15, 0, True)
     """
     t0 = time.perf_counter()
-    check_problem(system, constraints)
+    rows = check_design_problem(system, constraints, "Algorithm 1")
     n = system.n
     N = as_integer("n_ellipsoids", n_ellipsoids, 1)
-    if points is not None and direction is not None:
-        raise ArgumentError("pass either points= (all x_j) or direction= (the default schedule), not both")
-    user_points = None
-    if points is not None:
-        user_points = as_matrix("points", points, (None, n))
-        if user_points.shape[0] != N - 1:
-            raise DimensionError(
-                f"points must have N - 1 = {N - 1} rows (x_1..x_{N - 1}) for n_ellipsoids={N}, "
-                f"got {user_points.shape[0]}; pass n_ellipsoids={user_points.shape[0] + 1}"
-            )
+    user_points = _check_points(points, direction, N, n)
     tau_ = positive_scalar("tau", tau)
     Q_ = as_symmetric("Q", Q, n, definite="psd")
     R_ = as_symmetric("R", R, system.m, definite="pd")
     amax = check_alpha_max(alpha_max)
-    Qh, Rh = lmi.symmetric_sqrt(Q_), lmi.symmetric_sqrt(R_)
-
-    outer = max_volume_design(system, constraints, tau=tau_, theorem="Algorithm 1, j=0 (problem 31)",
-                              Q_half=Qh, R_half=Rh, alpha_max=amax, solver_options=solver_options)
-    pts = _default_points(outer.ellipsoid, N, direction) if user_points is None else user_points
-    Ps, Ks, alphas = [outer.P], [outer.K], [outer.alpha]
-    X_prev = _alpha_shape(outer.P, outer.alpha)
-    if N > 1:
-        lp = sdp.build_problem(system, constraints, tau=tau_, objective="min_alpha", Q_half=Qh,
-                               R_half=Rh, with_point=True, with_nesting=True)
-        for j in range(1, N):
-            xj = pts[j - 1]
-            s = float(xj @ np.linalg.solve(X_prev, xj))
-            if not s < 1.0:
-                raise OutsideRegionError(
-                    f"Algorithm 1, step j={j}: x_{j} = {xj.tolist()} is not in the interior of "
-                    f"E_{j - 1} (x_jᵀX_{j - 1}⁻¹x_j = {s:.6g} >= 1); choose points closer to the origin"
-                )
-            lp.point.value = xj  # type: ignore[union-attr]
-            lp.X_outer.value = X_prev  # type: ignore[union-attr]
-            what = f"Algorithm 1, j={j} (problem 33 with nesting 42, x_j={np.round(xj, 6).tolist()})"
-            sdp.solve(lp, what=what, solver_options=solver_options)
-            X, K, a = sdp.values(lp)
-            P = a * np.linalg.inv(X)
-            P = 0.5 * (P + P.T)
-            X = _alpha_shape(P, a)
-            certify(system, constraints, X, K, a, tau_, Q_half=Qh, R_half=Rh, point=xj,
-                    X_outer=X_prev).require(what)
-            Ps.append(P)
-            Ks.append(K)
-            alphas.append(a)
-            X_prev = X
+    check_solver_options(solver_options)
+    with progress_bar("Algorithm 1 (offline table)", N, enabled=as_bool("progress", progress)) as bar:
+        outer = max_volume_design(
+            system,
+            constraints,
+            tau=tau_,
+            theorem="Algorithm 1, j=0 (problem 31)",
+            Q=Q_,
+            R=R_,
+            alpha_max=amax,
+            solver_options=solver_options,
+        )
+        bar.advance(f"j=0: alpha={outer.alpha:.4g}")
+        pts = _default_points(outer.ellipsoid, N, direction) if user_points is None else user_points
+        P, K, alpha = _inner_entries(system, rows, outer, pts, tau_, (Q_, R_), solver_options, bar.advance)
     return LookupTable(
-        system, constraints, P=np.array(Ps), K=np.array(Ks), alpha=np.array(alphas), points=pts,
-        tau=tau_, Q=Q_, R=R_, alpha_max=amax, solve_time=time.perf_counter() - t0,
+        system,
+        constraints,
+        P=np.array(P),
+        K=np.array(K),
+        alpha=np.array(alpha),
+        points=pts,
+        tau=tau_,
+        Q=Q_,
+        R=R_,
+        alpha_max=amax,
+        solve_time=time.perf_counter() - t0,
     )
+
+
+def _check_points(points: ArrayLike | None, direction: ArrayLike | None, N: int, n: int) -> FloatArray | None:
+    if points is not None and direction is not None:
+        raise ArgumentError("pass either points= (all x_j) or direction= (the default schedule), not both")
+    if points is None:
+        return None
+    user_points = as_matrix("points", points, (None, n))
+    if user_points.shape[0] != N - 1:
+        raise DimensionError(
+            f"points must have N - 1 = {N - 1} rows (x_1..x_{N - 1}) for n_ellipsoids={N}, "
+            f"got {user_points.shape[0]}; pass n_ellipsoids={user_points.shape[0] + 1}"
+        )
+    return user_points
+
+
+def _inner_entries(
+    system: LureSystem,
+    rows: Constraints,
+    outer: FeedbackDesign,
+    pts: FloatArray,
+    tau: float,
+    weights: tuple[FloatArray, FloatArray],
+    solver_options: dict[str, Any] | None,
+    advance: Callable[[str], None],
+) -> tuple[list[FloatArray], list[FloatArray], list[float]]:
+    """Steps 2–3 for j = 1..N−1: problem (33) at x_j with the nesting (42), each entry verified."""
+    Qh, Rh = lmi.symmetric_sqrt(weights[0]), lmi.symmetric_sqrt(weights[1])
+    Ps, Ks, alphas = [outer.P], [outer.K], [outer.alpha]
+    X_prev = shape_matrix(outer.P, outer.alpha)
+    if pts.shape[0] == 0:
+        return Ps, Ks, alphas
+    lp = sdp.build_problem(
+        system, rows, tau=tau, objective="min_alpha", Q_half=Qh, R_half=Rh, with_point=True, with_nesting=True
+    )
+    for j, xj in enumerate(pts, start=1):
+        s = float(xj @ np.linalg.solve(X_prev, xj))
+        if not s < 1.0:
+            raise OutsideRegionError(
+                f"Algorithm 1, step j={j}: x_{j} = {xj.tolist()} is not in the interior of "
+                f"E_{j - 1} (x_jᵀX_{j - 1}⁻¹x_j = {s:.6g} >= 1); choose points closer to the origin"
+            )
+        lp.point.value = xj  # type: ignore[union-attr]
+        lp.X_outer.value = X_prev  # type: ignore[union-attr]
+        what = f"Algorithm 1, j={j} (problem 33 with nesting 42, x_j={np.round(xj, 6).tolist()})"
+        sdp.solve(lp, what=what, solver_options=solver_options)
+        X, K, a = sdp.values(lp, what=what)
+        P = symmetric(a * np.linalg.inv(X))
+        X = shape_matrix(P, a)
+        certify(system, rows, X, K, a, tau, Q_half=Qh, R_half=Rh, point=xj, X_outer=X_prev).require(what)
+        Ps.append(P)
+        Ks.append(K)
+        alphas.append(a)
+        X_prev = X
+        advance(f"j={j}: alpha={a:.4g}")
+    return Ps, Ks, alphas

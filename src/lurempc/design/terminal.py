@@ -6,12 +6,19 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from .. import lmi
-from .._validation import as_symmetric, positive_scalar
+from .._solver import check_solver_options
+from .._validation import as_bool, as_symmetric, positive_scalar
 from ..constraints import Constraints
 from ..errors import ArgumentError
 from ..system import LureSystem
-from .ellipsoid_design import DEFAULT_TAU_BRACKET, check_alpha_max, check_problem, max_volume_design, search_tau
+from ._ellipsoid_design import (
+    DEFAULT_TAU_BRACKET,
+    check_alpha_max,
+    check_bracket,
+    check_design_problem,
+    max_volume_design,
+    search_tau,
+)  # fmt: skip
 from .result import FeedbackDesign
 
 __all__ = ["design_terminal_region"]
@@ -27,6 +34,7 @@ def design_terminal_region(
     alpha_max: float | None = None,
     tau_bracket: tuple[float, float] = DEFAULT_TAU_BRACKET,
     solver_options: dict[str, Any] | None = None,
+    progress: bool = False,
 ) -> FeedbackDesign:
     r"""Terminal region E = {xᵀPx ≤ α} and penalty xᵀPx for QIH-NMPC (Theorem 2).
 
@@ -52,9 +60,13 @@ def design_terminal_region(
         optimal log det X is nondecreasing in τ ((X, Y, cα, cτ) stays feasible for
         c ≥ 1) and the search would run to the bracket edge.
     tau_bracket : (float, float)
-        Search bracket for τ, default (1e-2, 1e2).
+        Search bracket for τ, default (1e-2, 1e2); widened geometrically (up to
+        ``MAX_TAU_BRACKET`` = (1e-6, 1e6)) while the best τ lies at an edge.
     solver_options : dict, optional
         Passed to Clarabel.
+    progress : bool
+        Show a progress bar during the τ search (it is logged to
+        ``logging.getLogger("lurempc")`` in any case).
 
     Returns
     -------
@@ -78,16 +90,18 @@ def design_terminal_region(
     >>> round(t.alpha, 3)
     5.0
     """
-    check_problem(system, constraints)
+    check_design_problem(system, constraints, "Theorem 2")
     Q_ = as_symmetric("Q", Q, system.n, definite="psd")
     R_ = as_symmetric("R", R, system.m, definite="pd")
     amax = check_alpha_max(alpha_max)
-    Qh, Rh = lmi.symmetric_sqrt(Q_), lmi.symmetric_sqrt(R_)
+    bracket = check_bracket(tau_bracket)
+    show = as_bool("progress", progress)
+    check_solver_options(solver_options)
 
     def design_at(t: float) -> FeedbackDesign:
-        return max_volume_design(system, constraints, tau=t, theorem="Theorem 2",
-                                 Q_half=Qh, R_half=Rh, alpha_max=amax,
-                                 solver_options=solver_options)
+        return max_volume_design(
+            system, constraints, tau=t, theorem="Theorem 2", Q=Q_, R=R_, alpha_max=amax, solver_options=solver_options
+        )
 
     if tau is not None:
         return design_at(positive_scalar("tau", tau))
@@ -96,4 +110,4 @@ def design_terminal_region(
             "design_terminal_region: tau=None needs alpha_max (without a bound on alpha "
             "the volume grows with tau towards Theorem 1's); pass alpha_max=... or tau=..."
         )
-    return search_tau(design_at, bracket=tau_bracket, what="Theorem 2 tau search")
+    return search_tau(design_at, bracket=bracket, what="Theorem 2 tau search", show_progress=show)

@@ -79,9 +79,7 @@ def flexible_link_arm(*, a43: float = -16.7) -> FlexibleLinkArm:
     >>> arm.system.n, arm.system.m, arm.system.p, arm.constraints.r
     (4, 1, 1, 6)
     """
-    A = np.array(
-        [[0.0, 1.0, 0.0, 0.0], [-48.6, -1.25, 48.6, 0.0], [0.0, 0.0, 0.0, 1.0], [19.5, 0.0, float(a43), 0.0]]
-    )
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [-48.6, -1.25, 48.6, 0.0], [0.0, 0.0, 0.0, 1.0], [19.5, 0.0, float(a43), 0.0]])
     B = np.array([[0.0], [21.6], [0.0], [0.0]])
     G = np.array([[0.0], [0.0], [0.0], [-3.33]])
     H = np.array([[0.0, 0.0, 1.0, 0.0]])

@@ -13,6 +13,13 @@ from .robustness import plot_constraint_values, plot_robustness
 from .series import plot_cost, plot_state_and_input
 
 __all__ = [
-    "BOUND_STYLE", "DEFAULT_STYLES", "FigureArtists", "plot_constraint_values", "plot_cost",
-    "plot_ellipsoids", "plot_robustness", "plot_state_and_input", "save_figure",
+    "BOUND_STYLE",
+    "DEFAULT_STYLES",
+    "FigureArtists",
+    "plot_constraint_values",
+    "plot_cost",
+    "plot_ellipsoids",
+    "plot_robustness",
+    "plot_state_and_input",
+    "save_figure",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -14,6 +15,7 @@ from matplotlib.figure import Figure, SubFigure
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
 
+from .._files import write_bytes_atomic
 from ..constraints import Constraints
 from ..errors import ArgumentError, ArgumentTypeError, DimensionError
 from ..simulate import Trajectory
@@ -66,15 +68,15 @@ class FigureArtists:
 
 
 # -- helpers ------------------------------------------------------------------------------
-def _label(name: str, unit: str | None) -> str:
+def axis_label(name: str, unit: str | None) -> str:
     return f"{name} [{unit}]" if unit else name
 
 
-def _x_name(i: int) -> str:
+def state_symbol(i: int) -> str:
     return f"$x_{{{i + 1}}}$"
 
 
-def _style_map(names: Sequence[str], styles: Styles) -> dict[str, dict[str, Any]]:
+def style_map(names: Sequence[str], styles: Styles) -> dict[str, dict[str, Any]]:
     """``styles[name]`` where given, else the next of :data:`DEFAULT_STYLES`, in order."""
     out, k = {}, 0
     for name in names:
@@ -85,11 +87,11 @@ def _style_map(names: Sequence[str], styles: Styles) -> dict[str, dict[str, Any]
     return out
 
 
-def _new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
+def new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
     return ax if ax is not None else plt.subplots(figsize=figsize, layout="constrained")[1]
 
 
-def _check_runs(runs: Mapping[str, Trajectory], what: str = "trajectories") -> Trajectory:
+def check_runs(runs: Mapping[str, Trajectory], what: str = "trajectories") -> Trajectory:
     """Check ``{name: Trajectory}`` (non-empty) and return its first run."""
     if not isinstance(runs, Mapping) or not runs:
         raise ArgumentError(f"pass {what} as a non-empty mapping {{name: Trajectory}}, e.g. {{'linear': traj}}")
@@ -99,13 +101,13 @@ def _check_runs(runs: Mapping[str, Trajectory], what: str = "trajectories") -> T
     return next(iter(runs.values()))
 
 
-def _check_index(what: str, index: int, size: int) -> int:
+def check_index(what: str, index: int, size: int) -> int:
     if not 0 <= int(index) < size:
         raise DimensionError(f"{what}={index} is out of range for {size} components (indices are 0-based)")
     return int(index)
 
 
-def _interval(name: str, bounds: Interval) -> tuple[float, float] | None:
+def as_interval(name: str, bounds: Interval) -> tuple[float, float] | None:
     """A scalar b means [−b, b]."""
     if bounds is None:
         return None
@@ -117,29 +119,37 @@ def _interval(name: str, bounds: Interval) -> tuple[float, float] | None:
     return (lo, hi)
 
 
-def _box(constraints: Constraints | None, index: int, *, state: bool) -> tuple[float, float] | None:
+def box_interval(constraints: Constraints | None, index: int, *, state: bool) -> tuple[float, float] | None:
     """The interval of one component implied by the rows (eq. 4) that involve only it."""
     if constraints is None:
         return None
     own, other = (constraints.C, constraints.D) if state else (constraints.D, constraints.C)
     mask = ~np.any(np.delete(own, index, axis=1) != 0.0, axis=1) & ~np.any(other != 0.0, axis=1)
     a = own[mask, index]
-    return (float(np.max(1.0 / a[a < 0])) if np.any(a < 0) else -np.inf,
-            float(np.min(1.0 / a[a > 0])) if np.any(a > 0) else np.inf)
+    return (
+        float(np.max(1.0 / a[a < 0])) if np.any(a < 0) else -np.inf,
+        float(np.min(1.0 / a[a > 0])) if np.any(a > 0) else np.inf,
+    )
 
 
-def _resolve(first: Trajectory, state_index: int, input_index: int, x_bounds: Interval, u_bounds: Interval,
-             constraints: Constraints | None) -> tuple[int, int, int, Any, Any]:
+def resolve_indices(
+    first: Trajectory,
+    state_index: int,
+    input_index: int,
+    x_bounds: Interval,
+    u_bounds: Interval,
+    constraints: Constraints | None,
+) -> tuple[int, int, int, Any, Any]:
     """Checked (i, j, m, x interval, u interval); a bound not given comes from the constraints."""
     n, m = first.x.shape[1], first.u.shape[1]
-    i, j = _check_index("state_index", state_index, n), _check_index("input_index", input_index, m)
+    i, j = check_index("state_index", state_index, n), check_index("input_index", input_index, m)
     if constraints is not None:
         constraints.check_dimensions(n, m)
-    xb = _interval("x_bounds", x_bounds) or _box(constraints, i, state=True)
-    return i, j, m, xb, _interval("u_bounds", u_bounds) or _box(constraints, j, state=False)
+    xb = as_interval("x_bounds", x_bounds) or box_interval(constraints, i, state=True)
+    return i, j, m, xb, as_interval("u_bounds", u_bounds) or box_interval(constraints, j, state=False)
 
 
-def _draw_bounds(ax: Axes, interval: tuple[float, float] | None, label: str) -> list[Line2D]:
+def draw_bounds(ax: Axes, interval: tuple[float, float] | None, label: str) -> list[Line2D]:
     lines: list[Line2D] = []
     for v in interval or ():
         if np.isfinite(v):
@@ -147,50 +157,68 @@ def _draw_bounds(ax: Axes, interval: tuple[float, float] | None, label: str) -> 
     return lines
 
 
-def _time_axis(ax: Axes, runs: Mapping[str, Trajectory], time_unit: str | None) -> None:
+def time_axis(ax: Axes, runs: Mapping[str, Trajectory], time_unit: str | None) -> None:
     t0, t1 = min(float(r.t[0]) for r in runs.values()), max(float(r.t[-1]) for r in runs.values())
     if t1 > t0:
         ax.set_xlim(t0, t1)
-    ax.set_xlabel(_label("$t$", time_unit))
+    ax.set_xlabel(axis_label("$t$", time_unit))
 
 
-def _state_input(ax_x: Axes, ax_u: Axes, runs: Mapping[str, Trajectory], st: dict[str, dict[str, Any]],
-                 resolved: tuple[int, int, int, Any, Any], units: tuple[str | None, str | None, str | None],
-                 bound_label: str) -> tuple[dict[str, tuple[Line2D, ...]], list[Line2D]]:
+def draw_state_input(
+    ax_x: Axes,
+    ax_u: Axes,
+    runs: Mapping[str, Trajectory],
+    st: dict[str, dict[str, Any]],
+    resolved: tuple[int, int, int, Any, Any],
+    units: tuple[str | None, str | None, str | None],
+    bound_label: str,
+) -> tuple[dict[str, tuple[Line2D, ...]], list[Line2D]]:
     """Draw x_i(t) on ax_x and u_j(t) on ax_u (as stored: steps at the sampling instants)."""
     i, j, m, xb, ub = resolved
-    lines = {name: (ax_x.plot(tr.t, tr.x[:, i], label=name, **st[name])[0],
-                    ax_u.plot(tr.t, tr.u[:, j], label=name, **st[name])[0]) for name, tr in runs.items()}
-    bounds = _draw_bounds(ax_x, xb, bound_label)
-    bounds += _draw_bounds(ax_u, ub, "_nolegend_" if bounds else bound_label)
-    ax_x.set_ylabel(_label(_x_name(i), units[1]))
-    ax_u.set_ylabel(_label("$u$" if m == 1 else f"$u_{{{j + 1}}}$", units[2]))
+    lines = {
+        name: (
+            ax_x.plot(tr.t, tr.x[:, i], label=name, **st[name])[0],
+            ax_u.plot(tr.t, tr.u[:, j], label=name, **st[name])[0],
+        )
+        for name, tr in runs.items()
+    }
+    bounds = draw_bounds(ax_x, xb, bound_label)
+    bounds += draw_bounds(ax_u, ub, "_nolegend_" if bounds else bound_label)
+    ax_x.set_ylabel(axis_label(state_symbol(i), units[1]))
+    ax_u.set_ylabel(axis_label("$u$" if m == 1 else f"$u_{{{j + 1}}}$", units[2]))
     for ax in (ax_x, ax_u):
-        _time_axis(ax, runs, units[0])
+        time_axis(ax, runs, units[0])
     return lines, bounds
 
 
-def _legend(ax: Axes, handles: Sequence[Line2D], outside: bool, ncol: int) -> Legend:
+def place_legend(ax: Axes, handles: Sequence[Line2D], outside: bool, ncol: int) -> Legend:
     """Below the axes of a figure made here (so no data is hidden), else inside ``ax``."""
     handles = [h for h in handles if not str(h.get_label()).startswith("_")]
     if outside:
-        return ax.get_figure().legend(handles=handles, loc="outside lower center",  # type: ignore[union-attr]
-                                      ncol=min(len(handles), ncol), frameon=False)
+        return ax.get_figure().legend(
+            handles=handles,
+            loc="outside lower center",  # type: ignore[union-attr]
+            ncol=min(len(handles), ncol),
+            frameon=False,
+        )
     return ax.legend(handles=handles, loc="best", fontsize="small")
 
 
-# -- time plots -----------------------------------------------------------------------------
-
-def save_figure(fig: Figure, path: str | Path, *, format: str | None = None, dpi: float = 200.0) -> Path:
-    """Write a figure as png, svg or pdf, creating the parent folders, then close it.
+def save_figure(
+    fig: Figure, path: str | Path, *, format: str | None = None, dpi: float = 200.0, overwrite: bool = False
+) -> Path:
+    """Write a figure as png, svg or pdf (atomically, never through a link), then close it.
 
     Parameters
     ----------
     fig : Figure
     path : str or Path
-        Destination; its suffix gives the format unless ``format`` is given.
+        Destination (missing parent folders are created); its suffix gives the format unless
+        ``format`` is given.
     format : {"png", "svg", "pdf"}, optional
     dpi : float
+    overwrite : bool
+        Replace an existing file (default: refuse with :class:`~lurempc.errors.OutputError`).
 
     Returns
     -------
@@ -198,16 +226,19 @@ def save_figure(fig: Figure, path: str | Path, *, format: str | None = None, dpi
 
     Raises
     ------
-    ValueError
+    ArgumentError
         If the format is not png, svg or pdf.
+    OutputError
+        If the file exists (without ``overwrite``) or is a link.
     """
     out = Path(path)
     fmt = (format or out.suffix.lstrip(".")).lower()
     if fmt not in SUPPORTED_FORMATS:
         raise ArgumentError(f"cannot save {str(out)!r} as {fmt!r}: use a .png, .svg or .pdf path, or format=")
     out.parent.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
     try:
-        fig.savefig(out, format=fmt, dpi=dpi)
+        fig.savefig(buffer, format=fmt, dpi=dpi)
     finally:
         plt.close(fig)
-    return out
+    return write_bytes_atomic(out, buffer.getvalue(), overwrite=overwrite)

@@ -16,13 +16,13 @@ from ._common import (
     BOUND_STYLE,
     FigureArtists,
     Styles,
-    _check_index,
-    _check_runs,
-    _label,
-    _legend,
-    _new_axes,
-    _style_map,
-    _x_name,
+    axis_label,
+    check_index,
+    check_runs,
+    new_axes,
+    place_legend,
+    state_symbol,
+    style_map,
 )
 
 
@@ -37,10 +37,19 @@ def _plane_rows(constraints: Constraints | None, i: int, j: int) -> np.ndarray:
 
 
 def plot_ellipsoids(
-    ellipsoids: Mapping[str, Ellipsoid | Sequence[Ellipsoid]], *, i: int = 0, j: int = 2,
-    kind: str = "projection", constraints: Constraints | None = None,
-    trajectories: Mapping[str, Trajectory] | None = None, ax: Axes | None = None, styles: Styles = None,
-    x_unit: str | None = "rad", equal_aspect: bool = True, n_points: int = 400, legend: bool = True,
+    ellipsoids: Mapping[str, Ellipsoid | Sequence[Ellipsoid]],
+    *,
+    i: int = 0,
+    j: int = 2,
+    kind: str = "projection",
+    constraints: Constraints | None = None,
+    trajectories: Mapping[str, Trajectory] | None = None,
+    ax: Axes | None = None,
+    styles: Styles = None,
+    x_unit: str | None = "rad",
+    equal_aspect: bool = True,
+    n_points: int = 400,
+    legend: bool = True,
 ) -> FigureArtists:
     r"""Ellipsoids E = {xᵀPx ≤ α} (eq. 25) in the (x_i, x_j) plane, with constraints and runs.
 
@@ -90,26 +99,28 @@ def plot_ellipsoids(
     if not ellipsoids and not runs:
         raise ArgumentError("nothing to draw: pass at least one ellipsoid or trajectory")
     if runs:
-        _check_runs(runs)
+        check_runs(runs)
     sets = {name: (e,) if isinstance(e, Ellipsoid) else tuple(e) for name, e in ellipsoids.items()}
     dims = {e.n for es in sets.values() for e in es} | {tr.x.shape[1] for tr in runs.values()}
     dims |= {constraints.n} if constraints is not None else set()
     if len(dims) != 1:
         raise DimensionError(f"ellipsoids, runs and constraints have different state sizes {sorted(dims)}")
     n = dims.pop()
-    i, j = _check_index("i", i, n), _check_index("j", j, n)
+    i, j = check_index("i", i, n), check_index("j", j, n)
     if i == j:
         raise DimensionError(f"i and j must be different components, got i = j = {i}")
     made = ax is None
-    ax = _new_axes(ax, (5.2, 5.6))
-    st = _style_map(list(sets) + list(runs), styles)
+    ax = new_axes(ax, (5.2, 5.6))
+    st = style_map(list(sets) + list(runs), styles)
     regions: dict[str, tuple[Line2D, ...]] = {}
     for name, es in sets.items():
         style = dict(st[name], linewidth=0.7, linestyle="-") if len(es) > 1 else st[name]
-        pts = [e.projection_points(i, j, n_points) if kind == "projection" else e.slice_points(i, j, n_points)
-               for e in es]
-        regions[name] = tuple(ax.plot(p[:, 0], p[:, 1], label=name if k == 0 else "_nolegend_", **style)[0]
-                              for k, p in enumerate(pts))
+        pts = [
+            e.projection_points(i, j, n_points) if kind == "projection" else e.slice_points(i, j, n_points) for e in es
+        ]
+        regions[name] = tuple(
+            ax.plot(p[:, 0], p[:, 1], label=name if k == 0 else "_nolegend_", **style)[0] for k, p in enumerate(pts)
+        )
     lines: dict[str, tuple[Line2D, ...]] = {}
     for name, tr in runs.items():
         lines[name] = (ax.plot(tr.x[:, i], tr.x[:, j], label=name, **st[name])[0],)
@@ -120,18 +131,18 @@ def plot_ellipsoids(
         ax.update_datalim(feet)
     ax.autoscale_view()
     ax.margins(0.05)
-    bounds = [ax.axline(tuple(f), tuple(f + np.array([-c[1], c[0]])), **BOUND_STYLE,
-                        label="_nolegend_" if k else "state constraint")
-              for k, (f, c) in enumerate(zip(feet, rows, strict=True))]
+    bounds = [
+        ax.axline(
+            tuple(f), tuple(f + np.array([-c[1], c[0]])), **BOUND_STYLE, label="_nolegend_" if k else "state constraint"
+        )
+        for k, (f, c) in enumerate(zip(feet, rows, strict=True))
+    ]
     if equal_aspect:
         ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel(_label(_x_name(i), x_unit))
-    ax.set_ylabel(_label(_x_name(j), x_unit))
+    ax.set_xlabel(axis_label(state_symbol(i), x_unit))
+    ax.set_ylabel(axis_label(state_symbol(j), x_unit))
     what = "projection on" if kind == "projection" else "slice by"
-    ax.set_title(f"{what} the ({_x_name(i)}, {_x_name(j)}) plane", fontsize="medium")
+    ax.set_title(f"{what} the ({state_symbol(i)}, {state_symbol(j)}) plane", fontsize="medium")
     handles = [r[0] for r in regions.values()] + [ln[0] for ln in lines.values()] + bounds
-    legends = (_legend(ax, handles, outside=made, ncol=2),) if legend else ()
+    legends = (place_legend(ax, handles, outside=made, ncol=2),) if legend else ()
     return FigureArtists(axes=(ax,), lines=lines, regions=regions, bounds=tuple(bounds), legends=legends)
-
-
-# -- robustness -----------------------------------------------------------------------------

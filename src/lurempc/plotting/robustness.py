@@ -20,12 +20,12 @@ from ._common import (
     Interval,
     Results,
     Styles,
-    _check_runs,
-    _legend,
-    _new_axes,
-    _resolve,
-    _state_input,
-    _style_map,
+    check_runs,
+    draw_state_input,
+    new_axes,
+    place_legend,
+    resolve_indices,
+    style_map,
 )
 
 
@@ -35,14 +35,19 @@ def _check_results(results: Results) -> list[str]:
         raise ArgumentError("pass results as {controller name: {nonlinearity name: Trajectory}}")
     names: list[str] = []
     for ctrl, runs in results.items():
-        _check_runs(runs, f"results[{ctrl!r}]")
+        check_runs(runs, f"results[{ctrl!r}]")
         names += [k for k in runs if k not in names]
     return names
 
 
-def plot_constraint_values(results: Results, *, constraints: Constraints | None = None,
-                           ax: Axes | None = None, styles: Styles = None,
-                           legend: bool = True) -> FigureArtists:
+def plot_constraint_values(
+    results: Results,
+    *,
+    constraints: Constraints | None = None,
+    ax: Axes | None = None,
+    styles: Styles = None,
+    legend: bool = True,
+) -> FigureArtists:
     r"""The worst constraint value max_t max_i (c_iᵀx + d_iᵀu) (eq. 4) of each run, and the limit 1.
 
     One group of markers per controller, one marker shape per true nonlinearity: a run
@@ -69,7 +74,7 @@ def plot_constraint_values(results: Results, *, constraints: Constraints | None 
         If a run has no ``max_constraint`` and no constraints are given.
     """
     names = _check_results(results)
-    ax, st, width = _new_axes(ax, (4.0, 3.2)), _style_map(names, styles), 0.75 / len(names)
+    ax, st, width = new_axes(ax, (4.0, 3.2)), style_map(names, styles), 0.75 / len(names)
     lines: dict[str, tuple[Line2D, ...]] = {}
     top = 1.0
     for k, name in enumerate(names):
@@ -79,16 +84,28 @@ def plot_constraint_values(results: Results, *, constraints: Constraints | None 
                 continue
             tr = runs[name]
             if constraints is None and tr.max_constraint is None:
-                raise ArgumentError(f"results[{ctrl!r}][{name!r}] has no max_constraint: pass constraints= "
-                                 "here or to simulate()")
+                raise ArgumentError(
+                    f"results[{ctrl!r}][{name!r}] has no max_constraint: pass constraints= here or to simulate()"
+                )
             xs.append(c + (k - (len(names) - 1) / 2) * width)
             ys.append(constraints.max_value(tr.x, tr.u) if constraints is not None else tr.max_constraint)
         top = max(top, *ys) if ys else top
-        lines[name] = tuple(ax.plot(xs, ys, linestyle="none", marker=MARKERS[k % len(MARKERS)], markersize=7,
-                                    color="0.0", markerfacecolor=st[name]["color"], label=name))
+        lines[name] = tuple(
+            ax.plot(
+                xs,
+                ys,
+                linestyle="none",
+                marker=MARKERS[k % len(MARKERS)],
+                markersize=7,
+                color="0.0",
+                markerfacecolor=st[name]["color"],
+                label=name,
+            )
+        )
     limit = ax.axhline(1.0, **BOUND_STYLE, label="limit")
-    ax.set_xticks(range(len(results)), [textwrap.fill(c, 14) for c in results], rotation=30, ha="right",
-                  rotation_mode="anchor")
+    ax.set_xticks(
+        range(len(results)), [textwrap.fill(c, 14) for c in results], rotation=30, ha="right", rotation_mode="anchor"
+    )
     ax.set_xlim(-0.5, len(results) - 0.5)
     ax.set_ylim(0.0, 1.1 * top)
     ax.set_ylabel(r"worst $c_i^\top x + d_i^\top u$")
@@ -97,10 +114,19 @@ def plot_constraint_values(results: Results, *, constraints: Constraints | None 
 
 
 def plot_robustness(
-    results: Results, *, state_index: int = 0, input_index: int = 0, x_bounds: Interval = None,
-    u_bounds: Interval = None, constraints: Constraints | None = None,
-    figure: Figure | SubFigure | None = None, styles: Styles = None, chart: bool = True,
-    time_unit: str | None = "s", x_unit: str | None = "rad", u_unit: str | None = "N m",
+    results: Results,
+    *,
+    state_index: int = 0,
+    input_index: int = 0,
+    x_bounds: Interval = None,
+    u_bounds: Interval = None,
+    constraints: Constraints | None = None,
+    figure: Figure | SubFigure | None = None,
+    styles: Styles = None,
+    chart: bool = True,
+    time_unit: str | None = "s",
+    x_unit: str | None = "rad",
+    u_unit: str | None = "N m",
 ) -> FigureArtists:
     r"""Robustness at a glance: x_i(t) and u_j(t) under each true γ of the sector, per controller.
 
@@ -130,19 +156,20 @@ def plot_robustness(
     """
     names = _check_results(results)
     first = next(iter(next(iter(results.values())).values()))
-    resolved = _resolve(first, state_index, input_index, x_bounds, u_bounds, constraints)
+    resolved = resolve_indices(first, state_index, input_index, x_bounds, u_bounds, constraints)
     k = len(results)
     size = (2.8 * k + 2.6 * chart, 5.0)
     fig = figure if figure is not None else plt.figure(figsize=size, layout="constrained")
     mosaic = [[f"{row}{c}" for c in range(k)] + ["chart"] * chart for row in "xu"]
     ax_map = fig.subplot_mosaic(mosaic, width_ratios=[1.0] * k + [0.9] * chart)  # type: ignore[arg-type]
     ax_x, ax_u = [ax_map[f"x{c}"] for c in range(k)], [ax_map[f"u{c}"] for c in range(k)]
-    st = _style_map(names, styles)
+    st = style_map(names, styles)
     curves: dict[str, list[Line2D]] = {name: [] for name in names}
     bounds: list[Line2D] = []
     for c, (ctrl, runs) in enumerate(results.items()):
-        drawn, b = _state_input(ax_x[c], ax_u[c], runs, st, resolved, (time_unit, x_unit, u_unit),
-                                "_nolegend_" if bounds else "constraint")
+        drawn, b = draw_state_input(
+            ax_x[c], ax_u[c], runs, st, resolved, (time_unit, x_unit, u_unit), "_nolegend_" if bounds else "constraint"
+        )
         for name, pair in drawn.items():
             curves[name] += pair
         bounds += b
@@ -157,18 +184,18 @@ def plot_robustness(
                 ax.set_ylabel("")
                 ax.tick_params(labelleft=False)
     handles = [curves[name][0] for name in names] + bounds
-    legends = [_legend(ax_x[0], handles, outside=True, ncol=6)]
+    legends = [place_legend(ax_x[0], handles, outside=True, ncol=6)]
     axes = [*ax_x, *ax_u]
     if chart:
-        art = plot_constraint_values(results, constraints=constraints, ax=ax_map["chart"], styles=st,
-                                     legend=False)
+        art = plot_constraint_values(results, constraints=constraints, ax=ax_map["chart"], styles=st, legend=False)
         axes.append(ax_map["chart"])
         bounds += art.bounds
         for name, marks in art.lines.items():
             curves[name] += marks
         ax_map["chart"].set_title("constraints (≤ 1)", fontsize="medium")
-    return FigureArtists(axes=tuple(axes), lines={key: tuple(v) for key, v in curves.items()},
-                         bounds=tuple(bounds), legends=tuple(legends))
-
-
-# -- files ----------------------------------------------------------------------------------
+    return FigureArtists(
+        axes=tuple(axes),
+        lines={key: tuple(v) for key, v in curves.items()},
+        bounds=tuple(bounds),
+        legends=tuple(legends),
+    )

@@ -13,20 +13,26 @@ from ._common import (
     FigureArtists,
     Interval,
     Styles,
-    _check_runs,
-    _label,
-    _legend,
-    _new_axes,
-    _resolve,
-    _state_input,
-    _style_map,
-    _time_axis,
+    axis_label,
+    check_runs,
+    draw_state_input,
+    new_axes,
+    place_legend,
+    resolve_indices,
+    style_map,
+    time_axis,
 )
 
 
-def plot_cost(trajectories: Mapping[str, Trajectory], *, ax: Axes | None = None, styles: Styles = None,
-              time_unit: str | None = "s", cost_unit: str | None = None,
-              legend: bool = True) -> FigureArtists:
+def plot_cost(
+    trajectories: Mapping[str, Trajectory],
+    *,
+    ax: Axes | None = None,
+    styles: Styles = None,
+    time_unit: str | None = "s",
+    cost_unit: str | None = None,
+    legend: bool = True,
+) -> FigureArtists:
     r"""The running cost J(t) = ∫₀ᵗ xᵀQx + uᵀRu ds (eq. 51) of several runs on one axis (Fig. 4).
 
     Parameters
@@ -61,22 +67,31 @@ def plot_cost(trajectories: Mapping[str, Trajectory], *, ax: Axes | None = None,
     >>> save_figure(art.figure, pathlib.Path(tempfile.mkdtemp()) / "cost.png").name
     'cost.png'
     """
-    _check_runs(trajectories)
-    ax = _new_axes(ax, (5.0, 3.4))
-    st = _style_map(list(trajectories), styles)
+    check_runs(trajectories)
+    ax = new_axes(ax, (5.0, 3.4))
+    st = style_map(list(trajectories), styles)
     lines = {name: tuple(ax.plot(tr.t, tr.cost, label=name, **st[name])) for name, tr in trajectories.items()}
-    _time_axis(ax, trajectories, time_unit)
-    ax.set_ylabel(_label("$J$", cost_unit))
+    time_axis(ax, trajectories, time_unit)
+    ax.set_ylabel(axis_label("$J$", cost_unit))
     ax.set_ylim(bottom=0.0)
     legends = (ax.legend(loc="lower right"),) if legend else ()  # J is nondecreasing: that corner is free
     return FigureArtists(axes=(ax,), lines=lines, legends=legends)
 
 
 def plot_state_and_input(
-    trajectories: Mapping[str, Trajectory], *, state_index: int = 0, input_index: int = 0,
-    x_bounds: Interval = None, u_bounds: Interval = None, constraints: Constraints | None = None,
-    axes: Sequence[Axes] | None = None, styles: Styles = None, time_unit: str | None = "s",
-    x_unit: str | None = "rad", u_unit: str | None = "N m", legend: bool = True,
+    trajectories: Mapping[str, Trajectory],
+    *,
+    state_index: int = 0,
+    input_index: int = 0,
+    x_bounds: Interval = None,
+    u_bounds: Interval = None,
+    constraints: Constraints | None = None,
+    axes: Sequence[Axes] | None = None,
+    styles: Styles = None,
+    time_unit: str | None = "s",
+    x_unit: str | None = "rad",
+    u_unit: str | None = "N m",
+    legend: bool = True,
 ) -> FigureArtists:
     r"""x_i(t) and u_j(t) of several runs side by side, with the bounds dashed (Fig. 5–7).
 
@@ -110,14 +125,11 @@ def plot_state_and_input(
     DimensionError
         If an index is out of range or the constraints do not match the runs.
     """
-    resolved = _resolve(_check_runs(trajectories), state_index, input_index, x_bounds, u_bounds, constraints)
+    resolved = resolve_indices(check_runs(trajectories), state_index, input_index, x_bounds, u_bounds, constraints)
     ax_x, ax_u = axes if axes is not None else plt.subplots(1, 2, figsize=(9.0, 3.8), layout="constrained")[1]
-    st = _style_map(list(trajectories), styles)
+    st = style_map(list(trajectories), styles)
     units = (time_unit, x_unit, u_unit)
-    lines, bounds = _state_input(ax_x, ax_u, trajectories, st, resolved, units, "constraint")
+    lines, bounds = draw_state_input(ax_x, ax_u, trajectories, st, resolved, units, "constraint")
     handles = [ln[0] for ln in lines.values()] + bounds
-    legends = (_legend(ax_x, handles, outside=axes is None, ncol=4),) if legend else ()
+    legends = (place_legend(ax_x, handles, outside=axes is None, ncol=4),) if legend else ()
     return FigureArtists(axes=(ax_x, ax_u), lines=lines, bounds=tuple(bounds), legends=legends)
-
-
-# -- state plane ----------------------------------------------------------------------------

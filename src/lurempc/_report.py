@@ -66,43 +66,61 @@ def findings(runs: Mapping[str, Mapping[str, Any]], arm: FlexibleLinkArm) -> lis
 
     order = ["qih_nmpc", "robust_nmpc", "offline_nmpc", "linear"]
     if all(k in J for k in order):
-        claim("J(2.5): QIH-NMPC < robust NMPC < offline NMPC < linear law (Fig. 4)",
-              J["qih_nmpc"] < J["robust_nmpc"] < J["offline_nmpc"] < J["linear"],
-              ", ".join(f"{k} {J[k]:.4f}" for k in order))
+        claim(
+            "J(2.5): QIH-NMPC < robust NMPC < offline NMPC < linear law (Fig. 4)",
+            J["qih_nmpc"] < J["robust_nmpc"] < J["offline_nmpc"] < J["linear"],
+            ", ".join(f"{k} {J[k]:.4f}" for k in order),
+        )
         gap_robust = (J["robust_nmpc"] - J["qih_nmpc"]) / J["qih_nmpc"]
         gap_offline = (J["offline_nmpc"] - J["qih_nmpc"]) / J["qih_nmpc"]
-        claim("robust NMPC's cost is closer to QIH-NMPC's than offline NMPC's is (Fig. 4)",
-              gap_robust < gap_offline,
-              f"above QIH-NMPC: robust {100 * gap_robust:.1f} %, offline {100 * gap_offline:.1f} %")
+        claim(
+            "robust NMPC's cost is closer to QIH-NMPC's than offline NMPC's is (Fig. 4)",
+            gap_robust < gap_offline,
+            f"above QIH-NMPC: robust {100 * gap_robust:.1f} %, offline {100 * gap_offline:.1f} %",
+        )
     if "linear" in runs:
         lin = runs["linear"]
-        claim("the linear law has not settled by 2.5 s (Fig. 5)", not lin["settled"],
-              f"norm x(2.5) = {lin['final_state_norm']:.3g}, "
-              + ("not settled" if lin["settling_time_s"] is None else f"settled at {lin['settling_time_s']} s"))
+        claim(
+            "the linear law has not settled by 2.5 s (Fig. 5)",
+            not lin["settled"],
+            f"norm x(2.5) = {lin['final_state_norm']:.3g}, "
+            + ("not settled" if lin["settling_time_s"] is None else f"settled at {lin['settling_time_s']} s"),
+        )
     if "offline_nmpc" in runs and "linear" in runs:
         off, lin = runs["offline_nmpc"], runs["linear"]
-        claim("offline NMPC converges faster than the linear law (Fig. 5)",
-              off["final_state_norm"] < lin["final_state_norm"],
-              f"norm x(2.5): offline {off['final_state_norm']:.3g}, linear {lin['final_state_norm']:.3g}")
-        claim("offline NMPC uses a more aggressive input than the linear law (Fig. 5)",
-              off["max_abs_u"] > lin["max_abs_u"],
-              f"max abs u: offline {off['max_abs_u']:.3f}, linear {lin['max_abs_u']:.3f}")
+        claim(
+            "offline NMPC converges faster than the linear law (Fig. 5)",
+            off["final_state_norm"] < lin["final_state_norm"],
+            f"norm x(2.5): offline {off['final_state_norm']:.3g}, linear {lin['final_state_norm']:.3g}",
+        )
+        claim(
+            "offline NMPC uses a more aggressive input than the linear law (Fig. 5)",
+            off["max_abs_u"] > lin["max_abs_u"],
+            f"max abs u: offline {off['max_abs_u']:.3f}, linear {lin['max_abs_u']:.3f}",
+        )
     if "qih_nmpc" in runs:
         q = runs["qih_nmpc"]
-        claim("QIH-NMPC uses the whole input range (Fig. 7)",
-              q["max_abs_u"] >= FULL_INPUT_FRACTION * arm.u_max,
-              f"max abs u = {q['max_abs_u']:.3f} of {arm.u_max}")
+        claim(
+            "QIH-NMPC uses the whole input range (Fig. 7)",
+            q["max_abs_u"] >= FULL_INPUT_FRACTION * arm.u_max,
+            f"max abs u = {q['max_abs_u']:.3f} of {arm.u_max}",
+        )
     worst = {k: v["worst_constraint"] for k, v in runs.items()}
-    claim("all four controllers keep |u| <= 1.5 and the state constraints",
-          all(w is not None and w <= 1.0 + 1e-6 for w in worst.values()),
-          ", ".join(f"{k} {w:.3f}" for k, w in worst.items()))
+    claim(
+        "all four controllers keep |u| <= 1.5 and the state constraints",
+        all(w is not None and w <= 1.0 + 1e-6 for w in worst.values()),
+        ", ".join(f"{k} {w:.3f}" for k, w in worst.items()),
+    )
     if "robust_nmpc" in runs and "qih_nmpc" in runs:
         r, q = runs["robust_nmpc"], runs["qih_nmpc"]
-        claim("the LMI-based robust NMPC needs less online computation than QIH-NMPC (Sec. 8, not measured "
-              "there): compute time per second of closed loop", r["compute_load"] < q["compute_load"],
-              f"robust {1e3 * r['compute_load']:.1f} ms/s ({r['n_steps']} steps, median "
-              f"{r['compute_median_ms']:.2f} ms), QIH {1e3 * q['compute_load']:.1f} ms/s ({q['n_steps']} steps, "
-              f"median {q['compute_median_ms']:.2f} ms)")
+        claim(
+            "the LMI-based robust NMPC needs less online computation than QIH-NMPC (Sec. 8, not measured "
+            "there): compute time per second of closed loop",
+            r["compute_load"] < q["compute_load"],
+            f"robust {1e3 * r['compute_load']:.1f} ms/s ({r['n_steps']} steps, median "
+            f"{r['compute_median_ms']:.2f} ms), QIH {1e3 * q['compute_load']:.1f} ms/s ({q['n_steps']} steps, "
+            f"median {q['compute_median_ms']:.2f} ms)",
+        )
     return out
 
 
@@ -115,8 +133,9 @@ def markdown_table(runs: Mapping[str, Mapping[str, Any]], labels: Mapping[str, s
         cells = []
         for field, _, fmt in COLUMNS:
             v = m.get(field)
-            cells.append("not settled" if (field == "settling_time_s" and v is None) else
-                         ("n/a" if v is None else fmt.format(v)))
+            cells.append(
+                "not settled" if (field == "settling_time_s" and v is None) else ("n/a" if v is None else fmt.format(v))
+            )
         rows.append(f"| {labels.get(key, key)} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
@@ -151,24 +170,38 @@ def write_report(summary: Mapping[str, Any], labels: Mapping[str, str], figures:
         mark = "agrees" if f["agrees"] else "DOES NOT agree"
         lines.append(f"- **{mark}**: {f['claim']} — measured: {f['measured']}")
     if s.get("variants"):
-        lines += ["", "## Variants", "", s["variants_note"], "",
-                  markdown_table(s["variants"], {"offline_nmpc_major_axis": "Offline NMPC, major-axis points"})]
+        lines += [
+            "",
+            "## Variants",
+            "",
+            s["variants_note"],
+            "",
+            markdown_table(s["variants"], {"offline_nmpc_major_axis": "Offline NMPC, major-axis points"}),
+        ]
         var = s["variants"].get("offline_nmpc_major_axis")
         rob = s["controllers"].get("robust_nmpc")
         if var and rob:
             below = var["J_final"] < rob["J_final"]
-            lines += ["", f"With the major-axis points J(T) = {var['J_final']:.4f}, "
-                      + ("below" if below else "above") + f" the robust NMPC's {rob['J_final']:.4f}: "
-                      + ("the offline/robust ordering of Fig. 4 depends on the choice of the points x_j."
-                         if below else "the ordering of Fig. 4 does not depend on this choice here.")]
+            lines += [
+                "",
+                f"With the major-axis points J(T) = {var['J_final']:.4f}, "
+                + ("below" if below else "above")
+                + f" the robust NMPC's {rob['J_final']:.4f}: "
+                + (
+                    "the offline/robust ordering of Fig. 4 depends on the choice of the points x_j."
+                    if below
+                    else "the ordering of Fig. 4 does not depend on this choice here."
+                ),
+            ]
     lines += ["", "## Robustness (worst constraint value over the run; ≤ 1 is feasible)", ""]
     rob = s["robustness"]
     cases = sorted({c for v in rob.values() for c in v})
     lines.append("| controller | " + " | ".join(cases) + " |")
     lines.append("|---|" + "---:|" * len(cases))
     for ctrl, per in rob.items():
-        cells = [("n/a" if c not in per else f"{per[c]['worst_constraint']:.3f} (J {per[c]['J_final']:.3f})")
-                 for c in cases]
+        cells = [
+            ("n/a" if c not in per else f"{per[c]['worst_constraint']:.3f} (J {per[c]['J_final']:.3f})") for c in cases
+        ]
         lines.append(f"| {labels.get(ctrl, ctrl)} | " + " | ".join(cells) + " |")
     lines += ["", s.get("robustness_note", ""), ""]
     return "\n".join(lines)

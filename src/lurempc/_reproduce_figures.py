@@ -21,9 +21,16 @@ PAIRS = {
 }
 
 
-def write_figures(out: Path, fmt: str, arm: FlexibleLinkArm, designs: Mapping[str, Any],
-                  runs: Mapping[str, Trajectory], robustness: Mapping[str, Mapping[str, Trajectory]],
-                  labels: Mapping[str, str], styles: Mapping[str, Mapping[str, Any]]) -> dict[str, Path]:
+def write_figures(
+    out: Path,
+    fmt: str,
+    arm: FlexibleLinkArm,
+    designs: Mapping[str, Any],
+    runs: Mapping[str, Trajectory],
+    robustness: Mapping[str, Mapping[str, Trajectory]],
+    labels: Mapping[str, str],
+    styles: Mapping[str, Mapping[str, Any]],
+) -> dict[str, Path]:
     """Draw and save every figure; returns {key: path}."""
     named = {labels[k]: tr for k, tr in runs.items()}
     files: dict[str, Path] = {}
@@ -33,8 +40,9 @@ def write_figures(out: Path, fmt: str, arm: FlexibleLinkArm, designs: Mapping[st
     files["fig4"] = save_figure(art.figure, out / f"fig4_cost.{fmt}")
 
     for key, (stem, (a, b)) in PAIRS.items():
-        art = plot_state_and_input({labels[a]: runs[a], labels[b]: runs[b]}, state_index=0,
-                                   constraints=arm.constraints, styles=styles)
+        art = plot_state_and_input(
+            {labels[a]: runs[a], labels[b]: runs[b]}, state_index=0, constraints=arm.constraints, styles=styles
+        )
         art.figure.suptitle(f"{labels[a]} vs {labels[b]} (cf. paper {key.replace('fig', 'Fig. ')})")
         files[key] = save_figure(art.figure, out / f"{stem}.{fmt}")
 
@@ -47,8 +55,9 @@ def write_figures(out: Path, fmt: str, arm: FlexibleLinkArm, designs: Mapping[st
         "Terminal region (Thm 2)": {"color": "0.0", "linestyle": "-.", "linewidth": 2.0},
         "Linear law's domain (Thm 1)": {"color": "0.6", "linestyle": "-.", "linewidth": 2.0},
     }
-    art = plot_ellipsoids(ellipsoids, i=0, j=2, constraints=arm.constraints, trajectories=named,
-                          styles={**styles, **region_styles})
+    art = plot_ellipsoids(
+        ellipsoids, i=0, j=2, constraints=arm.constraints, trajectories=named, styles={**styles, **region_styles}
+    )
     art.axes[0].set_title("Projections on (x1, x3); E_0 of the table = terminal region", fontsize="medium")
     files["ellipsoids"] = save_figure(art.figure, out / f"ellipsoids.{fmt}")
 

@@ -23,19 +23,17 @@ import cvxpy as cp
 import numpy as np
 
 from .. import lmi
-from .._validation import FloatArray
+from .._solver import INFEASIBLE_STATUSES, OK_STATUSES, check_solver_options
+from .._validation import FloatArray, symmetric
 from ..certify import SOLVE_MARGIN
 from ..constraints import Constraints
-from ..errors import ArgumentError, ArgumentTypeError, InfeasibleError, SolverError
+from ..errors import ArgumentError, InfeasibleError, SolverError
 from ..system import LureSystem
 
-__all__ = ["LmiProblem", "build_problem", "solve", "SOLVER"]
+__all__ = ["LmiProblem", "SolveInfo", "build_problem", "solve", "values", "SOLVER"]
 
 SOLVER = cp.CLARABEL
 """The SDP solver, always passed explicitly (never CVXPY's automatic fallback)."""
-
-_OK = ("optimal", "optimal_inaccurate")
-_INFEASIBLE = ("infeasible", "infeasible_inaccurate")
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,20 +132,22 @@ def solve(lp: LmiProblem, *, what: str, solver_options: dict[str, Any] | None = 
             # an inaccurate status is reported below and the solution is verified anyway
             warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
             lp.problem.solve(solver=SOLVER, **options)
-    except cp.error.SolverError as exc:
+    except Exception as exc:  # Clarabel signals bad data with a plain Exception; CVXPY with its SolverError
         raise SolverError(
-            f"{what}: Clarabel stopped without a solution (numerical trouble). The problem may be "
-            "badly scaled or nearly infeasible: try another tau, check the units of the data, or "
-            "loosen solver_options (e.g. {'max_iter': 500}).", status="solver_error") from exc
+            f"{what}: Clarabel stopped without a solution ({type(exc).__name__}: {str(exc)[:200]}). The problem "
+            "may be badly scaled or nearly infeasible: try another tau, check the units of the data, or "
+            "loosen solver_options (e.g. {'max_iter': 500}).",
+            status="solver_error",
+        ) from exc
     elapsed = time.perf_counter() - t0
     status = str(lp.problem.status)
-    if status in _INFEASIBLE:
+    if status in INFEASIBLE_STATUSES:
         raise InfeasibleError(
             f"{what}: the LMIs are infeasible (solver status {status!r}). "
             "Try another tau, looser constraints, or a state closer to the origin.",
             status=status,
         )
-    if status not in _OK or lp.X.value is None:
+    if status not in OK_STATUSES or lp.X.value is None:
         raise SolverError(f"{what}: the solver returned status {status!r}", status=status)
     stats = lp.problem.solver_stats
     return SolveInfo(
@@ -158,28 +158,23 @@ def solve(lp: LmiProblem, *, what: str, solver_options: dict[str, Any] | None = 
     )
 
 
-def check_solver_options(solver_options: dict[str, Any] | None) -> dict[str, Any]:
-    """Validate Clarabel settings by name (``clarabel.DefaultSettings`` attributes)."""
-    if solver_options is None:
-        return {}
-    if not isinstance(solver_options, dict):
-        raise ArgumentTypeError(f"solver_options must be a dict of Clarabel settings, got {solver_options!r}")
-    import clarabel
+def values(lp: LmiProblem, *, what: str = "the SDP") -> tuple[FloatArray, FloatArray, float]:
+    """(X, K, α) from a solved problem, with K = Y X⁻¹.
 
-    known = clarabel.DefaultSettings()
-    for key, value in solver_options.items():
-        if not hasattr(known, key):
-            raise ArgumentError(f"unknown Clarabel setting {key!r} in solver_options")
-        if isinstance(getattr(known, key), bool | int | float) and not isinstance(value, bool | int | float):
-            raise ArgumentError(f"solver_options[{key!r}] must be a number or bool, got {value!r}")
-    return dict(solver_options)
-
-
-def values(lp: LmiProblem) -> tuple[FloatArray, FloatArray, float]:
-    """(X, K, α) from a solved problem, with K = Y X⁻¹."""
-    X = np.asarray(lp.X.value, dtype=float)
-    X = 0.5 * (X + X.T)
-    Y = np.asarray(lp.Y.value, dtype=float)
-    K = np.linalg.solve(X, Y.T).T
-    alpha = float(lp.alpha.value) if isinstance(lp.alpha, cp.Variable) else float(lp.alpha)
+    Raises
+    ------
+    SolverError
+        If the solver's numbers are missing, not finite, or X is singular.
+    """
+    try:
+        X = symmetric(np.asarray(lp.X.value, dtype=float))
+        Y = np.asarray(lp.Y.value, dtype=float)
+        alpha = float(lp.alpha.value) if isinstance(lp.alpha, cp.Variable) else float(lp.alpha)  # type: ignore[arg-type]
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Y)) and np.isfinite(alpha)):
+            raise ValueError("non-finite entries")
+        K = np.linalg.solve(X, Y.T).T
+    except (TypeError, ValueError, np.linalg.LinAlgError) as exc:
+        raise SolverError(
+            f"{what}: the solver's answer is unusable ({exc}); it is not a certificate", status="solver_error"
+        ) from exc
     return X, K, alpha

@@ -1,0 +1,301 @@
+"""Shared machinery of the maximal-volume designs (16) and (31) (internal)."""
+
+from __future__ import annotations
+
+import time
+import warnings
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import minimize_scalar
+
+from .. import lmi
+from .._logging import LOGGER, progress
+from .._problem import check_problem
+from .._validation import FloatArray, positive_scalar, shape_matrix, symmetric
+from ..certify import SOLVE_MARGIN, Certificate, certify, row_values
+from ..constraints import Constraints
+from ..errors import ArgumentError, InfeasibleError, SolverError, VerificationError
+from ..system import LureSystem
+from . import _sdp as sdp
+from .result import FeedbackDesign
+
+__all__ = [
+    "max_volume_design",
+    "search_tau",
+    "check_design_problem",
+    "check_alpha_max",
+    "DEFAULT_TAU_BRACKET",
+    "MAX_TAU_BRACKET",
+    "ROW_SAFETY",
+    "restore_rows",
+]
+
+DEFAULT_TAU_BRACKET = (1e-2, 1e2)
+"""Default bracket of the τ search (searched on a log scale)."""
+
+MAX_TAU_BRACKET = (1e-6, 1e6)
+"""The τ search widens its bracket geometrically, one grid step (half a decade for the default
+bracket) at a time, when the best τ lies at an edge, but never beyond these limits (then it warns)."""
+
+TAU_GRID_POINTS = 9
+TAU_XATOL = 1e-3
+"""Tolerance of the τ refinement, in log10(τ)."""
+
+INFEASIBLE_SCORE = 1e300
+"""The objective the bounded scalar search sees for an infeasible τ (it needs a finite value)."""
+
+ROW_SAFETY = 1.0 - SOLVE_MARGIN
+"""Rows above this after a solve are restored exactly by the homogeneity of (9)/(26)."""
+
+
+def check_design_problem(system: object, constraints: object, what: str) -> Constraints:
+    """The entry check of every design: types, dimensions and stabilizability (PBH test).
+
+    Returns the constraints the design must keep (with the sector's range rows).
+    """
+    effective = check_problem(system, constraints, what=what)
+    system.require_stabilizable(what)  # type: ignore[attr-defined]
+    return effective
+
+
+def max_volume_design(
+    system: LureSystem,
+    constraints: Constraints,
+    *,
+    tau: float,
+    theorem: str,
+    Q: FloatArray | None = None,
+    R: FloatArray | None = None,
+    alpha_max: float | None = None,
+    solver_options: dict[str, Any] | None = None,
+) -> FeedbackDesign:
+    """Solve (16) or (31) for a fixed τ, verify, and return the design.
+
+    The SDP is solved twice: first in coordinates scaled by the constraint rows and a
+    balancing of A (:func:`_initial_scaling`), then in the coordinates x = T x̃ with T the Cholesky factor
+    of the first solution, where X̃ ≈ I is well conditioned whatever the units of the
+    states. Each solution is mapped back, its rows are restored if the solver's error
+    left them above 1 − SOLVE_MARGIN (:func:`restore_rows`), and it is verified in the
+    original coordinates; the verified one of larger volume is returned. The rows are
+    ``constraints`` and the sector's range (:func:`~lurempc._problem.check_problem`).
+    """
+    t0 = time.perf_counter()
+    what = f"{theorem} (tau={tau:g})"
+    rows = check_problem(system, constraints, what=theorem)
+    halves = None if Q is None or R is None else (lmi.symmetric_sqrt(Q), lmi.symmetric_sqrt(R))
+
+    def attempt(T: FloatArray) -> _Candidate:
+        X, K, alpha, status = _solve_in(
+            system, rows, T, tau=tau, halves=halves, alpha_max=alpha_max, solver_options=solver_options, what=what
+        )
+        X, alpha = restore_rows(rows, X, K, alpha)
+        P = symmetric(alpha * np.linalg.inv(X))
+        X = shape_matrix(P, alpha)  # verify exactly the numbers returned
+        Qh, Rh = (None, None) if halves is None else halves
+        cert = certify(system, rows, X, K, alpha, tau, Q_half=Qh, R_half=Rh)
+        return _Candidate(X, K, alpha, P, cert, status)
+
+    first: _Candidate | None = None
+    failure: SolverError | None = None
+    for T0 in (_initial_scaling(system, rows), np.eye(system.n)):
+        try:
+            first = attempt(T0)
+            break
+        except SolverError as exc:  # InfeasibleError propagates: the change of variables is exact
+            failure = exc
+    if first is None:
+        raise failure  # type: ignore[misc]
+    try:
+        second: _Candidate | None = attempt(np.linalg.cholesky(first.X))
+    except (SolverError, InfeasibleError, np.linalg.LinAlgError):
+        second = None
+    verified = [c for c in (first, second) if c is not None and c.certificate.ok]
+    if not verified:
+        first.certificate.require(what)
+    best = max(verified, key=lambda c: float(np.linalg.slogdet(c.X)[1]))
+    return FeedbackDesign(
+        system,
+        constraints,
+        K=best.K,
+        P=best.P,
+        alpha=best.alpha,
+        tau=float(tau),
+        theorem=theorem,
+        Q=Q,
+        R=R,
+        status=best.status,
+        solve_time=time.perf_counter() - t0,
+    )
+
+
+class _Candidate(NamedTuple):
+    X: FloatArray
+    K: FloatArray
+    alpha: float
+    P: FloatArray
+    certificate: Certificate
+    status: str
+
+
+def check_alpha_max(alpha_max: float | None) -> float | None:
+    """``alpha_max`` as a float (None stays None), above the solver's margin on α."""
+    if alpha_max is None:
+        return None
+    amax = positive_scalar("alpha_max", alpha_max)
+    if amax <= 10.0 * SOLVE_MARGIN:
+        raise ArgumentError(f"alpha_max must exceed the solver margin 10 * {SOLVE_MARGIN:g}, got {alpha_max!r}")
+    return amax
+
+
+def _initial_scaling(system: LureSystem, constraints: Constraints) -> FloatArray:
+    """A diagonal T that undoes a change of units of the states, for the first solve.
+
+    A constrained state j gets T_jj = 1 / max_i |c_ij| (its bound); the others get the
+    diagonal balancing scale of A (SciPy's ``matrix_balance``), expressed relative to
+    the constrained states' (geometric mean of the ratios). Without constrained states
+    the balancing scales alone are used.
+    """
+    _, (balance, _) = sla.matrix_balance(system.A, permute=False, separate=True)
+    w = np.abs(constraints.C).max(axis=0)
+    bounded = w > 0.0
+    if not np.any(bounded):
+        return np.diag(balance)
+    bound_scale = 1.0 / w[bounded]
+    ratio = float(np.exp(np.mean(np.log(bound_scale / balance[bounded]))))
+    return np.diag(np.where(bounded, 1.0 / np.where(bounded, w, 1.0), balance * ratio))
+
+
+def _solve_in(
+    system: LureSystem,
+    constraints: Constraints,
+    T: FloatArray,
+    *,
+    tau: float,
+    halves: tuple[FloatArray, FloatArray] | None,
+    alpha_max: float | None,
+    solver_options: dict[str, Any] | None,
+    what: str,
+) -> tuple[FloatArray, FloatArray, float, str]:
+    """Solve in the coordinates x = T x̃ and map (X, K, α) back: X = T X̃ Tᵀ, K = K̃ T⁻¹.
+
+    The change of variables is exact: the transformed plant is (T⁻¹AT, T⁻¹B, T⁻¹G, HT),
+    the rows c_iᵀT, and Q's factor Tᵀ Q^{1/2} (any F with F Fᵀ = TᵀQT serves in (26)).
+    """
+    Ti = np.linalg.inv(T)
+    s = LureSystem(Ti @ system.A @ T, Ti @ system.B, Ti @ system.G, system.H @ T, system.beta)
+    c = Constraints(constraints.C @ T, constraints.D)
+    Qh, Rh = (None, None) if halves is None else (T.T @ halves[0], halves[1])
+    lp = sdp.build_problem(s, c, tau=tau, objective="max_volume", Q_half=Qh, R_half=Rh, alpha_max=alpha_max)
+    info = sdp.solve(lp, what=what, solver_options=solver_options)
+    Xt, Kt, alpha = sdp.values(lp, what=what)
+    return symmetric(T @ Xt @ T.T), Kt @ Ti, alpha, info.status
+
+
+def restore_rows(constraints: Constraints, X: FloatArray, K: FloatArray, alpha: float) -> tuple[FloatArray, float]:
+    """Scale (X, α) by θ ≤ 1 so that every row value is ≤ 1 − SOLVE_MARGIN.
+
+    (9) and (26) are homogeneous of degree 1 in (X, Y, α): with Y = K X, θ(X, Y, α)
+    keeps them (M ↦ θM), keeps K and P = αX⁻¹, and scales every row value by θ.
+    The ellipsoid shrinks by at most the solver's error on the rows.
+    """
+    worst = float(row_values(constraints, X, K).max())
+    if worst <= ROW_SAFETY:
+        return X, alpha
+    theta = ROW_SAFETY / worst
+    return theta * X, theta * alpha
+
+
+def check_bracket(bracket: Any) -> tuple[float, float]:
+    """``tau_bracket`` as (low, high) with 0 < low < high."""
+    if not isinstance(bracket, tuple | list) or len(bracket) != 2:
+        raise ArgumentError(f"tau_bracket must be a pair (low, high), got {bracket!r}")
+    lo, hi = (positive_scalar("tau_bracket[0]", bracket[0]), positive_scalar("tau_bracket[1]", bracket[1]))
+    if not lo < hi:
+        raise ArgumentError(f"tau_bracket must be (low, high) with low < high, got {bracket}")
+    return lo, hi
+
+
+def search_tau(
+    design_at: Callable[[float], FeedbackDesign],
+    *,
+    bracket: tuple[float, float],
+    what: str,
+    show_progress: bool = False,
+) -> FeedbackDesign:
+    """Maximise log det X over τ > 0 (Remark 1's line search).
+
+    Method: evaluate the design on ``TAU_GRID_POINTS`` log-spaced τ in ``bracket``; while
+    the best grid point is at an edge, extend the grid by one step beyond it (never past
+    ``MAX_TAU_BRACKET``; a warning then says so); around the best point, refine with
+    SciPy's bounded Brent search on log10 τ (tolerance ``TAU_XATOL``). A τ that is
+    infeasible, or whose solution fails verification or the solver, counts as −inf.
+    Each evaluation is logged to ``logging.getLogger("lurempc")``.
+    """
+    lo, hi = check_bracket(bracket)
+    t0 = time.perf_counter()
+    cache: dict[float, FeedbackDesign | None] = {}
+    with progress(what, enabled=show_progress) as bar:
+
+        def evaluate(log_tau: float) -> float:
+            if log_tau not in cache:
+                try:
+                    cache[log_tau] = design_at(10.0**log_tau)
+                except (InfeasibleError, SolverError, VerificationError) as exc:
+                    LOGGER.debug("%s: tau=%.4g rejected (%s)", what, 10.0**log_tau, type(exc).__name__)
+                    cache[log_tau] = None
+                d = cache[log_tau]
+                bar.advance(
+                    f"tau={10.0**log_tau:.4g}: " + ("infeasible" if d is None else f"log det X={d.log_det:.6g}")
+                )
+            d = cache[log_tau]
+            return -np.inf if d is None else d.log_det
+
+        grid = list(np.linspace(np.log10(lo), np.log10(hi), TAU_GRID_POINTS))
+        i = _best_on_widened_grid(grid, evaluate, what)
+        a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+        minimize_scalar(
+            lambda s: -evaluate(s) if np.isfinite(evaluate(s)) else INFEASIBLE_SCORE,
+            bounds=(a, b),
+            method="bounded",
+            options={"xatol": TAU_XATOL},
+        )
+    feasible = {k: v for k, v in cache.items() if v is not None}
+    best = feasible[max(feasible, key=lambda k: feasible[k].log_det)]
+    history = tuple(sorted((10.0**k, v.log_det) for k, v in feasible.items()))
+    LOGGER.info("%s: best tau=%.6g, log det X=%.8g (%d designs)", what, best.tau, best.log_det, len(cache))
+    return best.with_timing(time.perf_counter() - t0, history)
+
+
+def _best_on_widened_grid(grid: list[float], evaluate: Callable[[float], float], what: str) -> int:
+    """Index of the best log10 τ of ``grid`` (extended in place, a step at a time, at an edge)."""
+    vals = [evaluate(g) for g in grid]
+    if not np.any(np.isfinite(vals)):
+        raise InfeasibleError(
+            f"{what}: infeasible for every tau in [{10 ** grid[0]:g}, {10 ** grid[-1]:g}]", status="infeasible"
+        )
+    limits = np.log10(MAX_TAU_BRACKET)
+    step = grid[1] - grid[0]
+    while True:
+        i = int(np.argmax(vals))
+        at_low, at_high = i == 0, i == len(grid) - 1
+        if not (at_low or at_high):
+            return i
+        edge = grid[0] - step if at_low else grid[-1] + step
+        if not limits[0] - 1e-12 <= edge <= limits[1] + 1e-12:
+            warnings.warn(
+                f"{what}: the best tau lies at the limit {10 ** grid[i]:g} of the widest bracket "
+                f"{MAX_TAU_BRACKET}; the design is the best found there",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+            return i
+        LOGGER.info("%s: best tau at the bracket edge %.4g: widening to %.4g", what, 10 ** grid[i], 10**edge)
+        if at_low:
+            grid.insert(0, edge)
+            vals.insert(0, evaluate(edge))
+        else:
+            grid.append(edge)
+            vals.append(evaluate(edge))
