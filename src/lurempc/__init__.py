@@ -49,6 +49,7 @@ from .nonlinearities import (
     WorstCase,
 )
 from .sector_check import SectorCheck, check_sector
+from .sector_fit import FittedSector, ShiftedNonlinearity, fit_sector
 from .simulate import Trajectory, simulate
 from .system import LureSystem
 
@@ -93,6 +94,9 @@ __all__ = [
     "UpperEdge",
     "WorstCase",
     "check_sector",
+    "FittedSector",
+    "ShiftedNonlinearity",
+    "fit_sector",
     "simulate",
     "ControlLaw",
     "Controller",
