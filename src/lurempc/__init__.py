@@ -50,6 +50,7 @@ from .nonlinearities import (
 )
 from .sector_check import SectorCheck, check_sector
 from .sector_fit import FittedSector, ShiftedNonlinearity, fit_sector
+from .sector_margin import SectorMargin, sector_margin
 from .simulate import Trajectory, simulate
 from .system import LureSystem
 
@@ -97,6 +98,8 @@ __all__ = [
     "FittedSector",
     "ShiftedNonlinearity",
     "fit_sector",
+    "SectorMargin",
+    "sector_margin",
     "simulate",
     "ControlLaw",
     "Controller",
