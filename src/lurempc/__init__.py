@@ -22,6 +22,7 @@ from .design import (
     design_offline_table,
     design_terminal_region,
 )
+from .design.certify_gain import certify_feedback
 from .ellipsoid import Ellipsoid
 from .errors import (
     ArgumentError,
@@ -125,6 +126,7 @@ __all__ = [
     "TableFormatError",
     "VerificationError",
     "design_linear_feedback",
+    "certify_feedback",
     "design_terminal_region",
     "examples",
     "nonlinearities",

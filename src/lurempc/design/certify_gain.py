@@ -1,0 +1,219 @@
+r"""Certify a given gain: the largest invariant ellipsoid of Theorem 1 for a fixed K (library extension).
+
+Theorem 1 designs the gain and the ellipsoid together. :func:`certify_feedback` takes a gain
+from elsewhere (an LQR gain, a gain already in service) and finds the largest ellipsoid it
+certifies: problem (16) with Y = K X fixed,
+
+    maximise log det X over X = Xᵀ and α
+    s.t. (9)   [[S, N], [Nᵀ, α τ I_p]] ≻ 0,   S = −((A + BK) X + X (A + BK)ᵀ),
+               N = −(G α + (τ/2) X Hᵀ βᵀ),
+         (10)  (c_i + Kᵀ d_i)ᵀ X (c_i + Kᵀ d_i) ≤ 1   for every row i.
+
+With K fixed, the Schur complement of (10) is linear in X, so each row is one scalar
+inequality rather than a PSD cone. τ is redundant exactly as in Theorem 1: if (X, α) is
+feasible for τ then (X, cα) is feasible for cτ, c > 0 (the LMI (9) becomes its congruence by
+diag(I_n, c I_p), and (10) does not involve α or τ), so the optimal X does not depend on τ
+and τ = 1 is used. For every γ in the sector [0, β] the ellipsoid E = {xᵀX⁻¹x ≤ 1} is then
+invariant under u = K x, every row holds on it, and x → 0 from E.
+
+As in :mod:`lurempc.design.ellipsoid_design`, the SDP is solved in scaled coordinates
+(constraint rows and a balancing of A, then the Cholesky factor of the first solution), so
+the result does not depend on the units of the states, and the solution is verified
+independently with :func:`lurempc.certify.certify` at the returned numbers.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .. import lmi
+from .._validation import FloatArray, as_matrix
+from ..certify import SOLVE_MARGIN, certify
+from ..constraints import Constraints
+from ..ellipsoid import Ellipsoid
+from ..errors import InfeasibleError, LurempcError, SolverError
+from ..sector_margin import require_hurwitz, sector_margin
+from ..system import LureSystem
+from . import sdp
+from .ellipsoid_design import _Candidate, _initial_scaling, _restore_rows, check_problem
+from .result import FeedbackDesign
+
+__all__ = ["certify_feedback", "THEOREM", "TAU"]
+
+THEOREM = "certified gain (Theorem 1, K fixed)"
+"""The ``theorem`` label of the returned :class:`FeedbackDesign`."""
+TAU = 1.0
+"""The S-procedure multiplier of (9): redundant when K is fixed too (module docstring)."""
+
+_Matrix = NDArray[np.floating[Any]]
+_OK = ("optimal", "optimal_inaccurate")
+_INFEASIBLE = ("infeasible", "infeasible_inaccurate")
+
+
+def _symmetric(M: _Matrix) -> FloatArray:
+    return np.asarray(0.5 * (M + M.T), dtype=np.float64)
+
+
+def _solve(problem: cp.Problem, what: str, solver_options: dict[str, Any] | None) -> str:
+    """Solve with Clarabel; the solver's status, or SolverError / InfeasibleError (status "infeasible")."""
+    options = sdp.check_solver_options(solver_options)
+    try:
+        with warnings.catch_warnings():  # an inaccurate solution is verified like any other
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            problem.solve(solver=sdp.SOLVER, **options)
+    except cp.error.SolverError as exc:
+        raise SolverError(
+            f"{what}: Clarabel stopped without a solution (numerical trouble)", status="solver_error"
+        ) from exc
+    status = str(problem.status)
+    if status in _INFEASIBLE:
+        raise InfeasibleError(f"{what}: infeasible (solver status {status!r})", status=status)
+    if status not in _OK:
+        raise SolverError(f"{what}: the solver returned status {status!r}", status=status)
+    return status
+
+
+def _solve_in(
+    system: LureSystem, constraints: Constraints, K: FloatArray, T: _Matrix, solver_options: dict[str, Any] | None
+) -> tuple[FloatArray, float, str]:
+    """Solve (16) with Y = K X in the coordinates x = T x̃; return X = T X̃ Tᵀ, α and the status.
+
+    The transformed plant is (T⁻¹AT, T⁻¹B, T⁻¹G, HT), its gain K T, its closed-loop rows (C + DK) T.
+    """
+    Ti = np.linalg.inv(T)
+    s = LureSystem(Ti @ system.A @ T, Ti @ system.B, Ti @ system.G, system.H @ T, system.beta)
+    C, D = constraints.lmi_rows()
+    W = (C + D @ K) @ T
+    n, eps = system.n, SOLVE_MARGIN
+    X, alpha = cp.Variable((n, n), symmetric=True, name="X"), cp.Variable(name="alpha")
+    M = lmi.sector_decrease(s, X, (K @ T) @ X, alpha, TAU)
+    cons = [M >> eps * np.eye(n + system.p), alpha >= eps] + [w @ X @ w <= 1.0 - eps for w in W]
+    problem = cp.Problem(cp.Maximize(cp.log_det(X)), cons)
+    status = _solve(problem, THEOREM, solver_options)
+    return _symmetric(T @ _symmetric(np.asarray(X.value)) @ T.T), float(np.asarray(alpha.value)), status
+
+
+def _attempt(
+    system: LureSystem, constraints: Constraints, K: FloatArray, T: _Matrix, solver_options: dict[str, Any] | None
+) -> _Candidate:
+    """One solve in coordinates T, mapped back, rows restored, and verified in the original ones."""
+    X, alpha, status = _solve_in(system, constraints, K, T, solver_options)
+    X, alpha = _restore_rows(constraints, X, K, alpha)
+    P = _symmetric(alpha * np.linalg.inv(X))
+    X = _symmetric(alpha * np.linalg.inv(P))  # verify exactly the numbers returned
+    return _Candidate(X, K, alpha, P, certify(system, constraints, X, K, alpha, TAU), status)
+
+
+def _infeasible(system: LureSystem, K: FloatArray, exc: InfeasibleError) -> InfeasibleError:
+    """The InfeasibleError for a K without a certificate, with its circle-criterion margin if available."""
+    try:
+        m = sector_margin(system, K)
+        hint = f"; sector_margin(system, K) certifies only the sector [0, {m.scale:.4g} beta]"
+    except LurempcError:
+        hint = ""
+    return InfeasibleError(
+        f"certify_feedback: no quadratic certificate for this K on the sector [0, beta] (the LMI (9) with "
+        f"Y = K X is infeasible, solver status {exc.status!r}){hint}. The sector is too large for this K: "
+        "compute lurempc.sector_margin(system, K), or design the gain with design_linear_feedback",
+        status=exc.status,
+    )
+
+
+def certify_feedback(
+    system: LureSystem,
+    constraints: Constraints,
+    K: ArrayLike,
+    *,
+    solver_options: dict[str, Any] | None = None,
+) -> FeedbackDesign:
+    r"""The largest invariant ellipsoid that a given gain u = K x certifies (Theorem 1, K fixed).
+
+    Solves problem (16) with Y = K X (module docstring): maximise log det X subject to the
+    sector LMI (9) and the rows (c_i + Kᵀd_i)ᵀ X (c_i + Kᵀd_i) ≤ 1 (10), which are linear in
+    X for a fixed K, with the solver margins of :mod:`lurempc.certify` (SOLVE_MARGIN on the
+    strict LMI and as a back-off of the rows), in units-independent scaled coordinates; then
+    verifies (9) and (10) at the returned numbers. With K from :func:`design_linear_feedback`
+    the result is at least that design's ellipsoid.
+
+    Parameters
+    ----------
+    system : LureSystem
+    constraints : Constraints
+    K : array_like, shape (m, n)
+        The gain of u = K x, the paper's sign. A gain of the convention u = −K_lqr x
+        (python-control's ``lqr``, ``scipy.linalg.solve_continuous_are``) is passed as
+        ``K = -K_lqr``.
+    solver_options : dict, optional
+        Passed to Clarabel.
+
+    Returns
+    -------
+    FeedbackDesign
+        With the given ``K``, ``P = α X⁻¹``, ``alpha``, ``X``, ``tau`` = TAU, ``ellipsoid``,
+        ``certificate`` and ``theorem`` = THEOREM.
+
+    Raises
+    ------
+    InfeasibleError
+        If A + B K is not Hurwitz (checked before the solver; status ``"unstable"``), or no
+        quadratic certificate exists for this K on the sector (the sector is too large for
+        K: the message gives :func:`~lurempc.sector_margin`'s certified scale; for p = 1 this
+        happens exactly when that scale is ≤ 1; for p > 1, (9) uses one multiplier τ for all
+        components and may fail while sector_margin, with one per component, succeeds).
+    VerificationError
+        If the solver's answer fails the independent check.
+    DimensionError
+        If K or the constraints do not match the system.
+
+    Examples
+    --------
+    >>> import lurempc as lm
+    >>> arm = lm.examples.flexible_link_arm()
+    >>> d = lm.design_linear_feedback(arm.system, arm.constraints)
+    >>> c = lm.certify_feedback(arm.system, arm.constraints, d.K)
+    >>> c.theorem, c.certificate.ok, bool(c.log_det >= d.log_det - 1e-5)
+    ('certified gain (Theorem 1, K fixed)', True, True)
+    """
+    check_problem(system, constraints)
+    K_ = as_matrix("K", K, (system.m, system.n))
+    require_hurwitz(system.A + system.B @ K_, "certify_feedback")
+    t0 = time.perf_counter()
+    first: _Candidate | None = None
+    failure: SolverError | None = None
+    for T0 in (_initial_scaling(system, constraints), np.eye(system.n)):
+        try:
+            first = _attempt(system, constraints, K_, T0, solver_options)
+            break
+        except SolverError as exc:  # infeasibility is exact under the change of variables
+            failure = exc
+        except InfeasibleError as exc:
+            raise _infeasible(system, K_, exc) from exc
+    if first is None:
+        raise failure  # type: ignore[misc]
+    try:
+        second: _Candidate | None = _attempt(system, constraints, K_, np.linalg.cholesky(first.X), solver_options)
+    except (SolverError, InfeasibleError, np.linalg.LinAlgError):
+        second = None
+    verified = [c for c in (first, second) if c is not None and c.certificate.ok]
+    if not verified:
+        first.certificate.require(THEOREM)
+    best = max(verified, key=lambda c: float(np.linalg.slogdet(c.X)[1]))
+    return FeedbackDesign(
+        K=best.K,
+        P=best.P,
+        alpha=best.alpha,
+        X=best.X,
+        tau=TAU,
+        ellipsoid=Ellipsoid(best.P, best.alpha),
+        certificate=best.certificate,
+        theorem=THEOREM,
+        log_det=float(np.linalg.slogdet(best.X)[1]),
+        status=best.status,
+        solve_time=time.perf_counter() - t0,
+    )
