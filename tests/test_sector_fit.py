@@ -86,6 +86,17 @@ def test_batch_and_point_calls_agree():
     assert fit_sector(g, 1.0, p=2).z_max.tolist() == [1.0, 1.0]
 
 
+def test_a_gamma_that_mishandles_batches_falls_back_to_point_calls():
+    def by_component(z):  # meant for (p,) points: on an (N, 2) batch it would mix rows and columns
+        return np.array([np.tanh(z[0]), 2.0 * z[1]]) if np.ndim(z) == 1 else np.tanh(z)
+
+    f = fit_sector(by_component, [2.0, 1.0], vectorized=True)
+    assert not f.vectorized
+    np.testing.assert_allclose(f.lower, [np.tanh(2.0) / 2.0, 2.0], atol=FIT_TOL)
+    np.testing.assert_allclose(f.upper, [1.0, 2.0], atol=FIT_TOL)
+    assert fit_sector(lambda z: np.sin(z) + z, 1.0, vectorized=True).vectorized
+
+
 @pytest.mark.parametrize("seed", [1, 2])
 def test_a_random_member_fits_inside_its_sector(seed):
     g = nl.RandomSmooth([2.0, 0.5], seed=seed)

@@ -64,6 +64,7 @@ __all__ = [
     "LIMIT_LADDER",
     "LIMIT_SETTLE_RTOL",
     "GAMMA0_RTOL",
+    "BATCH_RTOL",
 ]
 
 FIT_GRID_POINTS = 2001
@@ -85,24 +86,29 @@ LIMIT_SETTLE_RTOL = 0.1
 the ladder) between the two finest scales; otherwise it has no limit at 0."""
 GAMMA0_RTOL = 1e-12
 """|γ_i(0)| must not exceed this fraction of max |γ_i| on the grid."""
+BATCH_RTOL = 1e-12
+"""A batch call must agree with point calls to this relative tolerance (vectorised libm may differ in the last bits)."""
 
 
 class _Sampler:
-    """Evaluates γ on (N, p) batches (one call if vectorised, else point by point)."""
+    """Evaluates γ on (N, p) batches: one call if vectorised, else point by point.
+
+    The first batch is checked against point calls at three of its rows; a batch call that
+    raises, returns another shape or disagrees (beyond :data:`BATCH_RTOL`) switches to point
+    calls for good (``vectorized`` becomes False).
+    """
 
     def __init__(self, gamma: Callable[..., Any], p: int, zbar: FloatArray, vectorized: bool) -> None:
         self.gamma, self.p, self.zbar, self.vectorized = gamma, p, zbar, vectorized
-        self.count = 0
+        self.count, self._checked = 0, False
 
     def values(self, Z: FloatArray) -> FloatArray:
         """γ(Z) for Z of shape (N, p), checked for shape and finiteness."""
         self.count += Z.shape[0]
-        if self.vectorized:
-            G = np.asarray(self.gamma(Z.copy()), dtype=float)
-        else:
+        G = self._batch(Z) if self.vectorized else None
+        if G is None:
+            self.vectorized = False
             G = np.array([_point_value(self.gamma, z.copy(), self.p) for z in Z])
-        if G.shape != Z.shape:
-            raise DimensionError(f"gamma must return shape {Z.shape} for z of shape {Z.shape}, got {G.shape}")
         finite = np.all(np.isfinite(G), axis=1)
         if not np.all(finite):
             z = Z[int(np.argmin(finite))]
@@ -111,6 +117,22 @@ class _Sampler:
                 f"gamma(z) is not finite at z = {z.tolist()}{hint}: gamma must be finite on |z| <= z_max "
                 "to lie in a sector there"
             )
+        return G
+
+    def _batch(self, Z: FloatArray) -> FloatArray | None:
+        """One batch call, or None if γ does not handle (N, p) batches correctly."""
+        try:
+            G = np.asarray(self.gamma(Z.copy()), dtype=float)
+        except (TypeError, ValueError, IndexError):
+            return None
+        if G.shape != Z.shape:
+            return None
+        if not self._checked:
+            rows = np.unique([0, Z.shape[0] // 2, Z.shape[0] - 1])
+            point = np.array([_point_value(self.gamma, Z[k].copy(), self.p) for k in rows])
+            if not np.allclose(G[rows], point, rtol=BATCH_RTOL, atol=0.0, equal_nan=True):
+                return None
+            self._checked = True
         return G
 
     def ratios(self, u: FloatArray) -> FloatArray:
@@ -417,7 +439,9 @@ def fit_sector(
         Grid points per component (made odd); features narrower than 2 z̄ / n_grid may need more.
     vectorized : bool, optional
         Whether gamma accepts (N, p) batches (then it is called once per grid); default True
-        for a SectorNonlinearity, else False (point calls).
+        for a SectorNonlinearity, else False (point calls). A batch call that raises, returns
+        another shape, or disagrees with point calls at three rows of the first batch falls
+        back to point calls (``FittedSector.vectorized`` is then False).
     tol : float, default VERIFY_RTOL
         Allowed excursion of a verification ratio outside [lower, upper], relative to the
         bounds' size.
