@@ -119,7 +119,8 @@ def test_the_upper_edge_below_the_margin_is_a_stable_linear_loop(margins, name):
 def test_the_margin_is_tight_where_the_linear_loop_loses_stability(margins):
     """For T = 1/((s+1)(s+2)) the circle criterion is exact: slightly above s*, γ = s β z destabilises.
 
-    With the opposite sign convention (negative feedback) the margin would be infinite here."""
+    With the opposite sign (negative feedback, 1 + k Re T > 0) the margin would be k ≈ 17.5 instead
+    of 2, and test_the_upper_edge_below_the_margin_is_a_stable_linear_loop would fail."""
     s, K, r = margins["two real poles"]
     A_K = s.A + s.B @ K
     assert np.linalg.eigvals(A_K + 1.001 * r.scale * s.beta[0] * s.G @ s.H).real.max() > 0.0
