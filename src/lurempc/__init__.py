@@ -13,7 +13,13 @@ from ._version import __version__
 from .certify import Certificate
 from .constraints import Constraints
 from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, RobustMPC
-from .design import FeedbackDesign, design_linear_feedback, design_offline_table, design_terminal_region
+from .design import (
+    FeedbackDesign,
+    certify_feedback,
+    design_linear_feedback,
+    design_offline_table,
+    design_terminal_region,
+)
 from .ellipsoid import Ellipsoid
 from .errors import (
     ArgumentError,
@@ -52,9 +58,11 @@ from .nonlinearities import (
     WorstCase,
 )
 from .sector_check import SectorCheck, check_sector
+from .sector_fit import FittedSector, ShiftedNonlinearity, fit_sector
+from .sector_margin import SectorMargin, sector_margin
 from .simulate import simulate
-from .trajectory import Trajectory
 from .system import LureSystem
+from .trajectory import Trajectory
 
 _PLOTTING = (
     "plot_constraint_values",
@@ -94,6 +102,11 @@ __all__ = [
     "UpperEdge",
     "WorstCase",
     "check_sector",
+    "FittedSector",
+    "ShiftedNonlinearity",
+    "fit_sector",
+    "SectorMargin",
+    "sector_margin",
     "simulate",
     "ControlLaw",
     "Controller",
@@ -127,6 +140,7 @@ __all__ = [
     "TableFormatError",
     "VerificationError",
     "design_linear_feedback",
+    "certify_feedback",
     "design_terminal_region",
     "examples",
     "nonlinearities",

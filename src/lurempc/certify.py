@@ -40,7 +40,16 @@ from .constraints import Constraints
 from .errors import ArgumentError, VerificationError
 from .system import LureSystem
 
-__all__ = ["Certificate", "certify", "row_values", "SOLVE_MARGIN", "STRICT_TOL", "ROW_TOL", "BOUNDARY_RTOL"]
+__all__ = [
+    "Certificate",
+    "certify",
+    "row_values",
+    "scaled_min_eigenvalue",
+    "SOLVE_MARGIN",
+    "STRICT_TOL",
+    "ROW_TOL",
+    "BOUNDARY_RTOL",
+]
 
 SOLVE_MARGIN = 1e-7
 """Back-off of the strict LMIs and the rows in every solve (see the module notes)."""
@@ -169,7 +178,7 @@ def certify(
         if R_half is None:
             raise ArgumentError("certify: Q_half and R_half go together")
         M = lmi.cost_decrease(system, Q_half, R_half, X, Y, alpha, tau)
-    decrease = _scaled_min_eigenvalue(M)
+    decrease = scaled_min_eigenvalue(M)
     shape = float(np.linalg.eigvalsh(X).min())
     rows = row_values(constraints, X, K, system)
     inclusion = None
@@ -187,7 +196,7 @@ def certify(
     )
 
 
-def _scaled_min_eigenvalue(M: FloatArray) -> float:
+def scaled_min_eigenvalue(M: FloatArray) -> float:
     """``λ_min(D^{-1/2} M D^{-1/2})``, D = diag(M); the smallest diagonal entry if one is ≤ 0."""
     d = np.diag(M)
     if not np.all(d > 0.0):

@@ -1,5 +1,6 @@
 """Verified LMI designs: Theorem 1, Theorem 2 and Algorithm 1."""
 
+from .certify_gain import certify_feedback
 from .linear import design_linear_feedback
 from .offline import design_offline_table
 from .result import FeedbackDesign
@@ -7,6 +8,7 @@ from .terminal import design_terminal_region
 
 __all__ = [
     "FeedbackDesign",
+    "certify_feedback",
     "design_linear_feedback",
     "design_offline_table",
     "design_terminal_region",

@@ -23,15 +23,10 @@ from . import _sdp as sdp
 from .result import FeedbackDesign
 
 __all__ = [
-    "max_volume_design",
-    "search_tau",
-    "check_design_problem",
-    "check_alpha_max",
-    "DEFAULT_TAU_BRACKET",
-    "MAX_TAU_BRACKET",
-    "ROW_SAFETY",
-    "restore_rows",
-]
+    "max_volume_design", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
+    "DEFAULT_TAU_BRACKET", "MAX_TAU_BRACKET", "ROW_SAFETY", "restore_rows", "initial_scaling", "Candidate",
+    "candidate", "best_of_two_solves",
+]  # fmt: skip
 
 DEFAULT_TAU_BRACKET = (1e-2, 1e2)
 """Default bracket of the τ search (searched on a log scale)."""
@@ -75,7 +70,7 @@ def max_volume_design(
     """Solve (16) or (31) for a fixed τ, verify, and return the design.
 
     The SDP is solved twice: first in coordinates scaled by the constraint rows and a
-    balancing of A (:func:`_initial_scaling`), then in the coordinates x = T x̃ with T the Cholesky factor
+    balancing of A (:func:`initial_scaling`), then in the coordinates x = T x̃ with T the Cholesky factor
     of the first solution, where X̃ ≈ I is well conditioned whatever the units of the
     states. Each solution is mapped back, its rows are restored if the solver's error
     left them above 1 − SOLVE_MARGIN (:func:`restore_rows`), and it is verified in the
@@ -87,35 +82,14 @@ def max_volume_design(
     rows = check_problem(system, constraints, what=theorem)
     halves = None if Q is None or R is None else (lmi.symmetric_sqrt(Q), lmi.symmetric_sqrt(R))
 
-    def attempt(T: FloatArray) -> _Candidate:
+    def attempt(T: FloatArray) -> Candidate:
         X, K, alpha, status = _solve_in(
             system, rows, T, tau=tau, halves=halves, alpha_max=alpha_max, solver_options=solver_options, what=what
         )
-        X, alpha = restore_rows(rows, X, K, alpha)
-        P = symmetric(alpha * np.linalg.inv(X))
-        X = shape_matrix(P, alpha)  # verify exactly the numbers returned
         Qh, Rh = (None, None) if halves is None else halves
-        cert = certify(system, rows, X, K, alpha, tau, Q_half=Qh, R_half=Rh)
-        return _Candidate(X, K, alpha, P, cert, status)
+        return candidate(system, rows, X, K, alpha, tau, status, Q_half=Qh, R_half=Rh)
 
-    first: _Candidate | None = None
-    failure: SolverError | None = None
-    for T0 in (_initial_scaling(system, rows), np.eye(system.n)):
-        try:
-            first = attempt(T0)
-            break
-        except SolverError as exc:  # InfeasibleError propagates: the change of variables is exact
-            failure = exc
-    if first is None:
-        raise failure  # type: ignore[misc]
-    try:
-        second: _Candidate | None = attempt(np.linalg.cholesky(first.X))
-    except (SolverError, InfeasibleError, np.linalg.LinAlgError):
-        second = None
-    verified = [c for c in (first, second) if c is not None and c.certificate.ok]
-    if not verified:
-        first.certificate.require(what)
-    best = max(verified, key=lambda c: float(np.linalg.slogdet(c.X)[1]))
+    best = best_of_two_solves(attempt, initial_scaling(system, rows), what)
     return FeedbackDesign(
         system,
         constraints,
@@ -131,13 +105,61 @@ def max_volume_design(
     )
 
 
-class _Candidate(NamedTuple):
+class Candidate(NamedTuple):
+    """A solver's answer mapped back to the original coordinates, with its verification."""
+
     X: FloatArray
     K: FloatArray
     alpha: float
     P: FloatArray
     certificate: Certificate
     status: str
+
+
+def candidate(
+    system: LureSystem,
+    rows: Constraints,
+    X: FloatArray,
+    K: FloatArray,
+    alpha: float,
+    tau: float,
+    status: str,
+    *,
+    Q_half: FloatArray | None = None,
+    R_half: FloatArray | None = None,
+) -> Candidate:
+    """Rows restored (:func:`restore_rows`), P = αX⁻¹, and the certificate of exactly the returned numbers."""
+    X, alpha = restore_rows(rows, X, K, alpha)
+    P = symmetric(alpha * np.linalg.inv(X))
+    X = shape_matrix(P, alpha)
+    return Candidate(X, K, alpha, P, certify(system, rows, X, K, alpha, tau, Q_half=Q_half, R_half=R_half), status)
+
+
+def best_of_two_solves(attempt: Callable[[FloatArray], Candidate], T0: FloatArray, what: str) -> Candidate:
+    """Solve in the coordinates ``T0`` (or, if the solver fails there, unscaled), then again in
+    the Cholesky coordinates of that first solution; the verified candidate of larger volume.
+
+    An :class:`InfeasibleError` of the first solve propagates (the change of variables is
+    exact); if no candidate verifies, the first one's :class:`VerificationError` is raised.
+    """
+    first: Candidate | None = None
+    failure: SolverError | None = None
+    for T in (T0, np.eye(T0.shape[0])):
+        try:
+            first = attempt(T)
+            break
+        except SolverError as exc:
+            failure = exc
+    if first is None:
+        raise failure  # type: ignore[misc]
+    try:
+        second: Candidate | None = attempt(np.linalg.cholesky(first.X))
+    except (SolverError, InfeasibleError, np.linalg.LinAlgError):
+        second = None
+    verified = [c for c in (first, second) if c is not None and c.certificate.ok]
+    if not verified:
+        first.certificate.require(what)
+    return max(verified, key=lambda c: float(np.linalg.slogdet(c.X)[1]))
 
 
 def check_alpha_max(alpha_max: float | None) -> float | None:
@@ -150,7 +172,7 @@ def check_alpha_max(alpha_max: float | None) -> float | None:
     return amax
 
 
-def _initial_scaling(system: LureSystem, constraints: Constraints) -> FloatArray:
+def initial_scaling(system: LureSystem, constraints: Constraints) -> FloatArray:
     """A diagonal T that undoes a change of units of the states, for the first solve.
 
     A constrained state j gets T_jj = 1 / max_i |c_ij| (its bound); the others get the

@@ -30,7 +30,7 @@ from ..constraints import Constraints
 from ..errors import ArgumentError, InfeasibleError, SolverError
 from ..system import LureSystem
 
-__all__ = ["LmiProblem", "SolveInfo", "build_problem", "solve", "values", "SOLVER"]
+__all__ = ["LmiProblem", "SolveInfo", "build_problem", "solve", "solve_problem", "values", "SOLVER"]
 
 SOLVER = cp.CLARABEL
 """The SDP solver, always passed explicitly (never CVXPY's automatic fallback)."""
@@ -125,13 +125,21 @@ def solve(lp: LmiProblem, *, what: str, solver_options: dict[str, Any] | None = 
         Status ``"optimal"`` or ``"optimal_inaccurate"``; the caller verifies the
         solution before using it.
     """
+    info = solve_problem(lp.problem, what=what, solver_options=solver_options)
+    if lp.X.value is None:
+        raise SolverError(f"{what}: the solver returned status {info.status!r} without a solution", status=info.status)
+    return info
+
+
+def solve_problem(problem: cp.Problem, *, what: str, solver_options: dict[str, Any] | None = None) -> SolveInfo:
+    """:func:`solve` for any CVXPY problem: Clarabel, passed explicitly; typed errors on failure."""
     options = check_solver_options(solver_options)
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             # an inaccurate status is reported below and the solution is verified anyway
             warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            lp.problem.solve(solver=SOLVER, **options)
+            problem.solve(solver=SOLVER, **options)
     except Exception as exc:  # Clarabel signals bad data with a plain Exception; CVXPY with its SolverError
         raise SolverError(
             f"{what}: Clarabel stopped without a solution ({type(exc).__name__}: {str(exc)[:200]}). The problem "
@@ -140,16 +148,16 @@ def solve(lp: LmiProblem, *, what: str, solver_options: dict[str, Any] | None = 
             status="solver_error",
         ) from exc
     elapsed = time.perf_counter() - t0
-    status = str(lp.problem.status)
+    status = str(problem.status)
     if status in INFEASIBLE_STATUSES:
         raise InfeasibleError(
             f"{what}: the LMIs are infeasible (solver status {status!r}). "
             "Try another tau, looser constraints, or a state closer to the origin.",
             status=status,
         )
-    if status not in OK_STATUSES or lp.X.value is None:
+    if status not in OK_STATUSES:
         raise SolverError(f"{what}: the solver returned status {status!r}", status=status)
-    stats = lp.problem.solver_stats
+    stats = problem.solver_stats
     return SolveInfo(
         status=status,
         solve_time=elapsed,
