@@ -30,7 +30,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("campaign", ("campaign",)),
     ("presentation", ("plotting", "_report", "_reproduce_figures", "reproduce")),
     ("cli", ("cli",)),
-    ("package", ("",)),
+    ("package", ("", "__main__")),
 ]
 """Lowest first. A name stands for the module ``lurempc.<name>`` and, for a package, all of its modules."""
 
