@@ -15,6 +15,12 @@ SOLVER_RTOL = 1e-6
 """Relative accuracy expected of an SDP optimum (Clarabel's default gaps are ~1e-8)."""
 
 
+@pytest.fixture(scope="session", autouse=True)
+def private_cache(tmp_path_factory):
+    """Compiled code goes to a cache folder of this test session, not the user's."""
+    os.environ["LUREMPC_CACHE_DIR"] = str(tmp_path_factory.mktemp("lurempc-cache"))
+
+
 @pytest.fixture(scope="session")
 def arm() -> lm.examples.FlexibleLinkArm:
     return lm.examples.flexible_link_arm()

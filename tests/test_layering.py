@@ -19,7 +19,7 @@ import lurempc
 PACKAGE = Path(lurempc.__file__).parent
 
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("foundation", ("errors", "_version", "_validation", "_logging", "_files", "_schema", "_solver")),
+    ("foundation", ("errors", "_version", "_validation", "_logging", "_files", "_schema", "_solver", "_cache")),
     ("values", ("system", "constraints", "ellipsoid", "_problem", "nonlinearities")),
     ("mathematics", ("lmi", "certify", "sector_check", "sector_fit", "sector_margin")),
     ("certificates", ("_documents", "export_c", "lookup")),
