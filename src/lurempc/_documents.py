@@ -85,7 +85,7 @@ def parse_system(where: Where, value: Any) -> LureSystem:
         if k in doc
     }
     try:
-        return LureSystem(A, B, G, H, beta, z_max=z_max, **names)  # type: ignore[arg-type]
+        return LureSystem(A, B, G, H, beta, z_max=z_max, **names)
     except LurempcError as exc:
         raise where.fail(str(exc)) from exc
 

@@ -17,7 +17,8 @@ __all__ = [
     "check_names", "require_type", "SYMMETRY_RTOL", "PSD_RTOL",
 ]  # fmt: skip
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
+"""A real array (float64 in practice; typed loosely because NumPy's linear algebra returns floating[Any])."""
 
 MAX_ARRAY_ENTRIES = 10_000_000
 """Largest array an argument may hold (a typo such as t_final=1e12 must not allocate TiB)."""

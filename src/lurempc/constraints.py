@@ -132,7 +132,7 @@ class Constraints:
         if E is None:
             if m is None:
                 raise ArgumentError("from_polytope without E needs m= (the number of inputs) to build zero input rows")
-            E_ = np.zeros((F_.shape[0], as_integer("m", m, 1)))
+            E_: FloatArray = np.zeros((F_.shape[0], as_integer("m", m, 1)))
         else:
             E_ = as_matrix("E", E, (F_.shape[0], None))
         b_ = np.ones(F_.shape[0]) if b is None else as_vector("b", b, F_.shape[0])
@@ -237,7 +237,7 @@ def _expand_bounds(name: str, bounds: object, size: int) -> list[float | None]:
             out.append(None)
             continue
         try:
-            v = float(b)  # type: ignore[arg-type]
+            v = float(b)
         except (TypeError, ValueError) as exc:
             raise ArgumentError(f"{name}[{j}] must be a positive number or None, got {b!r}") from exc
         if v == np.inf:

@@ -121,11 +121,8 @@ def constraint_row(c: FloatArray, d: FloatArray, X: Expr, Y: Expr, *, rhs: float
     matrix of shape (n + 1, n + 1)
     """
     v = c @ X + d @ Y
-    if _is_cvx(v):
-        v = cp.reshape(v, (1, X.shape[0]), order="C")
-    else:
-        v = np.asarray(v).reshape(1, -1)
-    return _bmat([[np.array([[rhs]]), v], [v.T, X]])
+    row: Expr = cp.reshape(v, (1, X.shape[0]), order="C") if _is_cvx(v) else np.asarray(v).reshape(1, -1)
+    return _bmat([[np.array([[rhs]]), row], [row.T, X]])
 
 
 def point_inclusion(x: Expr, X: Expr) -> Expr:
@@ -133,10 +130,7 @@ def point_inclusion(x: Expr, X: Expr) -> Expr:
 
     ``x`` may be a CVXPY parameter of shape (n,) (the measured state) for DPP.
     """
-    if _is_cvx(x):
-        col = cp.reshape(x, (X.shape[0], 1), order="C")
-    else:
-        col = np.asarray(x, dtype=float).reshape(-1, 1)
+    col: Expr = cp.reshape(x, (X.shape[0], 1), order="C") if _is_cvx(x) else np.asarray(x, dtype=float).reshape(-1, 1)
     return _bmat([[np.ones((1, 1)), col.T], [col, X]])
 
 

@@ -78,7 +78,7 @@ class ControlLaw:
             if g.ndim != 2:
                 raise DimensionError(f"gain must be an (m, n) matrix, got shape {g.shape}")
             object.__setattr__(self, "gain", frozen(g))
-        else:
+        elif self.input is not None:
             u = as_float_array("input", self.input)
             object.__setattr__(self, "input", frozen(np.atleast_1d(u)))
 

@@ -6,6 +6,7 @@ that contains x (eq. 43) and apply u = K_j x (44); in E_{N−1} keep K_{N−1} (
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from types import MappingProxyType
 
 import numpy as np
@@ -88,22 +89,10 @@ class OfflineMPC:
 
     def _make_law(self, j: int, restarted: bool) -> ControlLaw:
         info = MappingProxyType({"index": j, "fallback": False, "restarted": restarted})
-        switch = None
+        switch: Callable[[FloatArray], float] | None = None
         if self._sample_time is None:
-            P_j, a_j = np.array(self.table.P[j]), float(self.table.alpha[j])
-            if j < self._N - 1:
-                P_next, a_next = np.array(self.table.P[j + 1]), float(self.table.alpha[j + 1])
-
-                def switch(
-                    x: FloatArray, P: FloatArray = P_next, a: float = a_next, Pj: FloatArray = P_j, aj: float = a_j
-                ) -> float:
-                    # enters E_{j+1}, or leaves E_j (impossible for γ in the sector)
-                    return min(float(x @ P @ x) / a - 1.0, 1.0 + EXIT_RTOL - float(x @ Pj @ x) / aj)
-            else:
-
-                def switch(x: FloatArray, Pj: FloatArray = P_j, aj: float = a_j) -> float:
-                    return 1.0 + EXIT_RTOL - float(x @ Pj @ x) / aj
-
+            nxt = None if j == self._N - 1 else (np.array(self.table.P[j + 1]), float(self.table.alpha[j + 1]))
+            switch = _switch(np.array(self.table.P[j]), float(self.table.alpha[j]), nxt)
         return ControlLaw(gain=self.table.K[j], switch=switch, info=info)
 
     @property
@@ -162,3 +151,11 @@ class OfflineMPC:
 
     def __repr__(self) -> str:
         return f"OfflineMPC(N={self._N}, sample_time={self._sample_time})"
+
+
+def _switch(P_j: FloatArray, a_j: float, inner: tuple[FloatArray, float] | None) -> Callable[[FloatArray], float]:
+    """g(x), crossing 0 from above when x enters E_{j+1} (or leaves E_j, impossible for γ in the sector)."""
+    if inner is None:
+        return lambda x: 1.0 + EXIT_RTOL - float(x @ P_j @ x) / a_j
+    P_next, a_next = inner
+    return lambda x: min(float(x @ P_next @ x) / a_next - 1.0, 1.0 + EXIT_RTOL - float(x @ P_j @ x) / a_j)

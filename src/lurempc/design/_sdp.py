@@ -79,7 +79,7 @@ def build_problem(
     Y = cp.Variable((m, n), name="Y")
     alpha = cp.Variable(name="alpha", pos=False)
     eps = SOLVE_MARGIN
-    if Q_half is None:
+    if Q_half is None or R_half is None:
         M = lmi.sector_decrease(system, X, Y, alpha, tau)
     else:
         M = lmi.cost_decrease(system, Q_half, R_half, X, Y, alpha, tau)

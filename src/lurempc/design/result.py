@@ -133,7 +133,9 @@ class FeedbackDesign:
         Q_ = None if Q is None else frozen(as_symmetric("Q", Q, n, definite="psd"))
         R_ = None if R is None else frozen(as_symmetric("R", R, m, definite="pd"))
         X_ = frozen(shape_matrix(P_, alpha_))
-        halves = {} if Q_ is None else {"Q_half": lmi.symmetric_sqrt(Q_), "R_half": lmi.symmetric_sqrt(R_)}
+        halves = {}
+        if Q_ is not None and R_ is not None:
+            halves = {"Q_half": lmi.symmetric_sqrt(Q_), "R_half": lmi.symmetric_sqrt(R_)}
         cert = certify(system, constraints, X_, K_, alpha_, tau_, **halves).require(f"{theorem} (tau={tau_:g})")
         fields = {
             "system": system,
