@@ -90,6 +90,14 @@ class Certificate:
     inclusion_margin: float | None = None
     nesting_margin: float | None = None
 
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if value is None and name in ("inclusion_margin", "nesting_margin"):
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+                raise ArgumentError(f"Certificate: {name} must be a number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+
     @property
     def ok(self) -> bool:
         """Whether every margin meets its tolerance."""

@@ -384,13 +384,14 @@ class ShiftedNonlinearity(SectorNonlinearity):
     def __init__(
         self, gamma: Callable[..., Any], lower: ArrayLike, upper: ArrayLike, z_max: ArrayLike, *, vectorized: bool
     ) -> None:
+        if not callable(gamma):
+            raise ArgumentTypeError(f"gamma must be callable as gamma(z), got {type(gamma).__name__}")
         lo = np.atleast_1d(as_float_array("lower", lower)).astype(float)
         hi = np.atleast_1d(as_float_array("upper", upper)).astype(float)
         if lo.shape != hi.shape:
             raise DimensionError(f"lower and upper must have the same shape, got {lo.shape} and {hi.shape}")
-        super().__init__(hi - lo)
+        super().__init__(hi - lo, z_max=z_max)
         self.lower: FloatArray = frozen(lo)
-        self.z_max: FloatArray = frozen(np.broadcast_to(as_float_array("z_max", z_max), lo.shape).astype(float))
         self.gamma, self.vectorized = gamma, bool(vectorized)
 
     def __call__(self, z: ArrayLike) -> FloatArray:

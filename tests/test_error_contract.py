@@ -1,0 +1,425 @@
+"""One error contract: every public callable checks its arguments at entry.
+
+A bad argument raises a :class:`lurempc.LurempcError` subclass (which also subclasses the
+builtin a caller would catch) whose message names the argument; never a raw NumPy, SciPy,
+CVXPY or CasADi error. Every callable in ``lurempc.__all__`` has at least one case here
+(``test_every_public_callable_is_covered``).
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+import pytest
+
+import lurempc as lm
+
+S = lm.LureSystem([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[0.0], [-1.0]], [[1.0, 0.0]], beta=2.0)
+C = lm.Constraints.box(2, 1, x_max=[1.0, None], u_max=2.0)
+Q, R = np.eye(2), np.eye(1)
+E = lm.Ellipsoid(np.eye(2), 1.0)
+LIN = lm.LinearFeedback([[-1.0, -1.0]])
+
+
+def _run(**kw):
+    args = {"nonlinearity": np.tanh} | kw
+    return lm.simulate(S, args.pop("controller", LIN), args.pop("x0", [0.1, 0.0]), args.pop("t_final", 0.5), **args)
+
+
+def _table(**kw):
+    args = {
+        "P": np.eye(2)[None],
+        "K": np.zeros((1, 1, 2)),
+        "alpha": [1.0],
+        "points": np.zeros((0, 2)),
+        "tau": 1.0,
+        "Q": Q,
+        "R": R,
+    } | kw
+    return lm.LookupTable(args.pop("system", S), args.pop("constraints", C), **args)
+
+
+def _trajectory():
+    return _run()
+
+
+CASES = [
+    # (public name, label, call, error type, text the message must contain)
+    (
+        "LureSystem",
+        "A not square",
+        lambda: lm.LureSystem([[1.0, 2.0]], [[1.0]], [[1.0]], [[1.0]], 1.0),
+        lm.DimensionError,
+        "A must be square",
+    ),
+    (
+        "LureSystem",
+        "complex A",
+        lambda: lm.LureSystem([[1j]], [[1.0]], [[1.0]], [[1.0]], 1.0),
+        lm.ArgumentError,
+        "A must be real",
+    ),
+    (
+        "LureSystem",
+        "n = 0",
+        lambda: lm.LureSystem(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((0, 1)), np.zeros((1, 0)), 1.0),
+        lm.DimensionError,
+        "n >= 1",
+    ),
+    ("LureSystem", "beta <= 0", lambda: lm.LureSystem(S.A, S.B, S.G, S.H, beta=-1.0), lm.SectorError, "beta"),
+    (
+        "LureSystem",
+        "z_max <= 0",
+        lambda: lm.LureSystem(S.A, S.B, S.G, S.H, beta=1.0, z_max=0.0),
+        lm.SectorError,
+        "z_max",
+    ),
+    (
+        "LureSystem",
+        "names of the wrong length",
+        lambda: lm.LureSystem(S.A, S.B, S.G, S.H, 1.0, state_names=["x"]),
+        lm.DimensionError,
+        "state_names",
+    ),
+    ("LureSystem", "B a string", lambda: lm.LureSystem(S.A, "B", S.G, S.H, 1.0), lm.DimensionError, "B must be"),
+    (
+        "Constraints",
+        "rows of different counts",
+        lambda: lm.Constraints([[1.0, 0.0]], [[1.0], [2.0]]),
+        lm.DimensionError,
+        "D must have shape",
+    ),
+    ("Constraints", "a zero row", lambda: lm.Constraints([[0.0, 0.0]], [[0.0]]), lm.DimensionError, "zero"),
+    (
+        "Constraints",
+        "box bound a string",
+        lambda: lm.Constraints.box(2, 1, x_max=["a", None]),
+        lm.ArgumentError,
+        "x_max[0]",
+    ),
+    ("Constraints", "box n not an integer", lambda: lm.Constraints.box(2.5, 1, u_max=1.0), lm.ArgumentError, "n must"),
+    (
+        "Constraints",
+        "polytope b <= 0",
+        lambda: lm.Constraints.from_polytope([[1.0, 0.0]], b=[0.0], m=1),
+        lm.ArgumentError,
+        "b must be > 0",
+    ),
+    (
+        "Constraints",
+        "polytope without E or m",
+        lambda: lm.Constraints.from_polytope([[1.0, 0.0]]),
+        lm.ArgumentError,
+        "m=",
+    ),
+    ("Constraints", "& with a non-constraint", lambda: C & 3, lm.ArgumentTypeError, "right operand"),
+    ("Ellipsoid", "P not definite", lambda: lm.Ellipsoid(-np.eye(2), 1.0), lm.ArgumentError, "P must be positive"),
+    ("Ellipsoid", "alpha <= 0", lambda: lm.Ellipsoid(np.eye(2), 0.0), lm.ArgumentError, "alpha"),
+    ("Ellipsoid", "slice with equal indices", lambda: E.slice_points(0, 0), lm.ArgumentError, "i and j"),
+    (
+        "Certificate",
+        "not a number",
+        lambda: lm.Certificate("x", 0.0, 0.0).require("t"),
+        lm.ArgumentError,
+        "decrease_margin",
+    ),
+    (
+        "design_linear_feedback",
+        "system a string",
+        lambda: lm.design_linear_feedback("plant", C),
+        lm.ArgumentTypeError,
+        "system must be a LureSystem",
+    ),
+    (
+        "design_linear_feedback",
+        "constraints missing",
+        lambda: lm.design_linear_feedback(S, None),
+        lm.ArgumentTypeError,
+        "constraints must be",
+    ),
+    (
+        "design_linear_feedback",
+        "unknown solver option",
+        lambda: lm.design_linear_feedback(S, C, solver_options={"b": 1}),
+        lm.ArgumentError,
+        "unknown Clarabel setting",
+    ),
+    (
+        "design_linear_feedback",
+        "solver option of the wrong type",
+        lambda: lm.design_linear_feedback(S, C, solver_options={"max_iter": "x"}),
+        lm.ArgumentError,
+        "max_iter",
+    ),
+    (
+        "design_linear_feedback",
+        "solver options not a dict",
+        lambda: lm.design_linear_feedback(S, C, solver_options=[1]),
+        lm.ArgumentTypeError,
+        "solver_options must be a dict",
+    ),
+    (
+        "design_linear_feedback",
+        "solver option negative",
+        lambda: lm.design_linear_feedback(S, C, solver_options={"max_iter": -1}),
+        lm.ArgumentError,
+        "max_iter",
+    ),
+    (
+        "design_linear_feedback",
+        "tau negative",
+        lambda: lm.design_linear_feedback(S, C, tau=-1.0),
+        lm.ArgumentError,
+        "tau",
+    ),
+    (
+        "design_terminal_region",
+        "Q not symmetric",
+        lambda: lm.design_terminal_region(S, C, [[1.0, 1.0], [0.0, 1.0]], R, tau=1.0),
+        lm.ArgumentError,
+        "Q must be",
+    ),
+    (
+        "design_terminal_region",
+        "tau bracket not a pair",
+        lambda: lm.design_terminal_region(S, C, Q, R, alpha_max=1.0, tau_bracket=(1.0,)),
+        lm.ArgumentError,
+        "tau_bracket",
+    ),
+    (
+        "design_terminal_region",
+        "alpha_max below the margin",
+        lambda: lm.design_terminal_region(S, C, Q, R, tau=1.0, alpha_max=1e-12),
+        lm.ArgumentError,
+        "alpha_max",
+    ),
+    (
+        "design_terminal_region",
+        "progress not a bool",
+        lambda: lm.design_terminal_region(S, C, Q, R, tau=1.0, progress="yes"),
+        lm.ArgumentTypeError,
+        "progress",
+    ),
+    (
+        "design_offline_table",
+        "n_ellipsoids zero",
+        lambda: lm.design_offline_table(S, C, Q, R, tau=1.0, n_ellipsoids=0),
+        lm.ArgumentError,
+        "n_ellipsoids",
+    ),
+    (
+        "design_offline_table",
+        "points and direction",
+        lambda: lm.design_offline_table(S, C, Q, R, tau=1.0, points=[[0.1, 0.0]], direction=[1.0, 0.0], n_ellipsoids=2),
+        lm.ArgumentError,
+        "points= (all x_j) or direction=",
+    ),
+    (
+        "certify_feedback",
+        "K of the wrong shape",
+        lambda: lm.certify_feedback(S, C, [[1.0]]),
+        lm.DimensionError,
+        "K must have shape",
+    ),
+    (
+        "FeedbackDesign",
+        "Q without R",
+        lambda: lm.FeedbackDesign(S, C, K=[[-1.0, -1.0]], P=np.eye(2), alpha=1.0, tau=1.0, theorem="t", Q=Q),
+        lm.ArgumentError,
+        "both Q and R",
+    ),
+    (
+        "FeedbackDesign",
+        "constraints of another plant",
+        lambda: lm.FeedbackDesign(
+            S, lm.Constraints.box(3, 1, u_max=1.0), K=[[-1.0, -1.0]], P=np.eye(2), alpha=1.0, tau=1.0, theorem="t"
+        ),
+        lm.DimensionError,
+        "constraints are for n=3",
+    ),
+    ("LookupTable", "constraints None", lambda: _table(constraints=None), lm.ArgumentTypeError, "constraints must be"),
+    ("LookupTable", "arrays of strings", lambda: _table(P="x"), lm.DimensionError, "P must be"),
+    ("LookupTable", "alpha_max below alpha_0", lambda: _table(alpha_max=0.5), lm.ArgumentError, "alpha_max"),
+    (
+        "LinearFeedback",
+        "sample time negative",
+        lambda: lm.LinearFeedback([[-1.0, -1.0]], sample_time=-1.0),
+        lm.ArgumentError,
+        "sample_time",
+    ),
+    (
+        "LinearFeedback",
+        "region not an ellipsoid",
+        lambda: lm.LinearFeedback([[-1.0, -1.0]], region="E"),
+        lm.ArgumentTypeError,
+        "region",
+    ),
+    (
+        "LinearFeedback",
+        "from_design of a non-design",
+        lambda: lm.LinearFeedback.from_design("d"),
+        lm.ArgumentTypeError,
+        "design must be",
+    ),
+    ("OfflineMPC", "not a table", lambda: lm.OfflineMPC("table"), lm.ArgumentTypeError, "table must be"),
+    (
+        "RobustMPC",
+        "system a string",
+        lambda: lm.RobustMPC("plant", C, Q, R, tau=1.0, sample_time=0.1),
+        lm.ArgumentTypeError,
+        "system must be a LureSystem",
+    ),
+    (
+        "RobustMPC",
+        "system None",
+        lambda: lm.RobustMPC(None, C, Q, R, tau=1.0, sample_time=0.1),
+        lm.ArgumentTypeError,
+        "system must be a LureSystem",
+    ),
+    (
+        "RobustMPC",
+        "solver option a string",
+        lambda: lm.RobustMPC(S, C, Q, R, tau=1.0, sample_time=0.1, solver_options={"max_iter": "x"}),
+        lm.ArgumentError,
+        "max_iter",
+    ),
+    (
+        "RobustMPC",
+        "solver options a list",
+        lambda: lm.RobustMPC(S, C, Q, R, tau=1.0, sample_time=0.1, solver_options=[1]),
+        lm.ArgumentTypeError,
+        "solver_options",
+    ),
+    (
+        "RobustMPC",
+        "max_iter negative",
+        lambda: lm.RobustMPC(S, C, Q, R, tau=1.0, sample_time=0.1, solver_options={"max_iter": -1}),
+        lm.ArgumentError,
+        "max_iter",
+    ),
+    (
+        "RobustMPC",
+        "no sample time",
+        lambda: lm.RobustMPC(S, C, Q, R, tau=1.0, sample_time=None),
+        lm.ArgumentError,
+        "sample_time",
+    ),
+    (
+        "RobustMPC",
+        "alpha_floor a string",
+        lambda: lm.RobustMPC(S, C, Q, R, tau=1.0, sample_time=0.1, alpha_floor="x"),
+        lm.ArgumentError,
+        "alpha_floor",
+    ),
+    (
+        "QIHNMPC",
+        "constraints None",
+        lambda: lm.QIHNMPC(S, lm.SinPlusIdentity(), None, Q, R, None, horizon=0.5, sample_time=0.1),
+        lm.ArgumentTypeError,
+        "constraints must be",
+    ),
+    (
+        "ControlLaw",
+        "both gain and input",
+        lambda: lm.ControlLaw(gain=[[1.0, 0.0]], input=[1.0]),
+        lm.ArgumentError,
+        "exactly one of gain",
+    ),
+    ("simulate", "constraints a string", lambda: _run(constraints="c"), lm.ArgumentTypeError, "constraints must be"),
+    ("simulate", "max_step NaN", lambda: _run(max_step=float("nan")), lm.ArgumentError, "max_step"),
+    ("simulate", "max_step -inf", lambda: _run(max_step=-np.inf), lm.ArgumentError, "max_step"),
+    (
+        "simulate",
+        "t_final absurd for a sampled law",
+        lambda: _run(controller=lm.LinearFeedback([[-1.0, -1.0]], sample_time=0.01), t_final=1e12),
+        lm.ArgumentError,
+        "t_final",
+    ),
+    ("simulate", "x0 of the wrong shape", lambda: _run(x0=[0.1]), lm.DimensionError, "x0"),
+    ("simulate", "not a controller", lambda: _run(controller="c"), lm.ArgumentTypeError, "controller must"),
+    ("simulate", "method unknown", lambda: _run(method="Euler"), lm.ArgumentError, "method"),
+    ("check_sector", "beta <= 0", lambda: lm.check_sector(np.tanh, beta=-1.0), lm.SectorError, "beta"),
+    (
+        "check_sector",
+        "z_range reversed",
+        lambda: lm.check_sector(np.tanh, beta=1.0, z_range=(1.0, -1.0)),
+        lm.ArgumentError,
+        "z_range",
+    ),
+    ("fit_sector", "gamma(0) != 0", lambda: lm.fit_sector(lambda z: z + 1.0, 1.0), lm.SectorError, "gamma(0)"),
+    ("fit_sector", "z_max negative", lambda: lm.fit_sector(np.tanh, -1.0), lm.ArgumentError, "z_max"),
+    ("sector_margin", "K of the wrong shape", lambda: lm.sector_margin(S, [[1.0]]), lm.DimensionError, "K"),
+    ("SinPlusIdentity", "p zero", lambda: lm.SinPlusIdentity(0), lm.ArgumentError, "p must"),
+    ("IdentityMinusSin", "z_max zero", lambda: lm.IdentityMinusSin(0.0), lm.SectorError, "z_max"),
+    ("Tanh", "beta negative", lambda: lm.Tanh(-1.0), lm.SectorError, "beta"),
+    ("Saturation", "limit zero", lambda: lm.Saturation(1.0, limit=0.0), lm.ArgumentError, "limit"),
+    ("DeadZone", "width negative", lambda: lm.DeadZone(1.0, width=-1.0), lm.ArgumentError, "width"),
+    ("LowerEdge", "beta a string", lambda: lm.LowerEdge("b"), lm.DimensionError, "beta"),
+    ("UpperEdge", "beta zero", lambda: lm.UpperEdge(0.0), lm.SectorError, "beta"),
+    ("RandomSmooth", "seed negative", lambda: lm.RandomSmooth(1.0, seed=-1), lm.ArgumentError, "seed"),
+    ("Switching", "period zero", lambda: lm.Switching(1.0, period=0.0), lm.ArgumentError, "period"),
+    ("Switching", "start unknown", lambda: lm.Switching(1.0, period=1.0, start="middle"), lm.ArgumentError, "start"),
+    ("WorstCase", "system not a plant", lambda: lm.WorstCase("s", np.eye(2)), lm.ArgumentTypeError, "system"),
+    ("SectorNonlinearity", "beta empty", lambda: lm.SectorNonlinearity([]), lm.DimensionError, "beta"),
+    (
+        "ShiftedNonlinearity",
+        "gamma not callable",
+        lambda: lm.ShiftedNonlinearity(3.0, [0.1], [1.0], [1.0], vectorized=False),
+        lm.ArgumentTypeError,
+        "gamma must be callable",
+    ),
+    ("plot_cost", "not a mapping of runs", lambda: lm.plot_cost([1, 2]), lm.ArgumentError, "trajectories"),
+    (
+        "plot_state_and_input",
+        "index out of range",
+        lambda: lm.plot_state_and_input({"r": _trajectory()}, state_index=5),
+        lm.DimensionError,
+        "state_index",
+    ),
+    (
+        "plot_ellipsoids",
+        "kind unknown",
+        lambda: lm.plot_ellipsoids({"E": E}, i=0, j=1, kind="shadow"),
+        lm.ArgumentError,
+        "kind",
+    ),
+    ("plot_robustness", "results not a mapping", lambda: lm.plot_robustness([1]), lm.ArgumentError, "results"),
+    ("plot_constraint_values", "results empty", lambda: lm.plot_constraint_values({}), lm.ArgumentError, "results"),
+    (
+        "save_figure",
+        "unknown format",
+        lambda: lm.save_figure(__import__("matplotlib.pyplot").pyplot.figure(), "f.gif"),
+        lm.ArgumentError,
+        "png",
+    ),
+]
+
+EXEMPT = {
+    "Controller": "a Protocol: it has no arguments to check",
+    "QIHPlan": "a record the controller builds, not user input",
+    "SectorCheck": "a result record of check_sector",
+    "SectorMargin": "a result record of sector_margin",
+    "FittedSector": "a result record of fit_sector",
+    "Trajectory": "a result record of simulate",
+    "examples": "a module",
+    "nonlinearities": "a module",
+    "__version__": "a string",
+}
+
+
+@pytest.mark.parametrize("name, label, call, error, text", CASES, ids=[f"{c[0]}: {c[1]}" for c in CASES])
+def test_bad_argument_raises_a_typed_error_that_names_it(name, label, call, error, text):
+    with pytest.raises(lm.LurempcError) as info:
+        call()
+    assert isinstance(info.value, error), f"{type(info.value).__name__}: {info.value}"
+    assert text in str(info.value)
+
+
+def test_every_public_callable_is_covered():
+    covered = {c[0] for c in CASES}
+    for name in lm.__all__:
+        obj = getattr(lm, name)
+        if name in EXEMPT or (inspect.isclass(obj) and issubclass(obj, BaseException)):
+            continue
+        assert name in covered, f"lurempc.{name} has no bad-argument case in tests/test_error_contract.py"
