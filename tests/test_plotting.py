@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.colors import to_rgba  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.path import Path as MplPath  # noqa: E402
 
 import lurempc as lm  # noqa: E402
@@ -49,15 +50,15 @@ def close_figures():
     plt.close("all")
 
 
-def synthetic(x, *, max_constraint=None):
-    """A Trajectory with the given states (n = x.shape[1], m = 1) at t = 0, 1, 2, ..."""
+def synthetic(x, *, u=None, max_constraint=None, **names):
+    """A Trajectory with the given states (n = x.shape[1]) and inputs (default m = 1, zero) at t = 0, 1, 2, ..."""
     x = np.asarray(x, dtype=float)
     T = len(x)
     z = np.zeros(0)
     return Trajectory(
         t=np.arange(T, dtype=float),
         x=x,
-        u=np.zeros((T, 1)),
+        u=np.zeros((T, 1)) if u is None else np.asarray(u, dtype=float).reshape(T, -1),
         cost=np.arange(T, dtype=float),
         sample_times=z,
         event_times=z,
@@ -65,6 +66,7 @@ def synthetic(x, *, max_constraint=None):
         compute_times=z,
         step_info=(),
         max_constraint=max_constraint,
+        **names,
     )
 
 
@@ -94,15 +96,32 @@ def test_plot_cost_draws_each_run_with_labels_and_legend(runs):
     assert pl.plot_cost(runs, time_unit=None, cost_unit="J").axes[0].get_xlabel() == "$t$"
 
 
-def test_default_styles_are_grey_and_distinct():
-    assert all(is_grey(s["color"]) for s in pl.DEFAULT_STYLES) and is_grey(pl.BOUND_STYLE["color"])
-    pairs = {(to_rgba(s["color"]), str(s["linestyle"])) for s in pl.DEFAULT_STYLES}
-    assert len(pairs) == len(pl.DEFAULT_STYLES)
+def test_paper_styles_are_grey_and_distinct():
+    assert all(is_grey(s["color"]) for s in pl.PAPER_STYLES) and is_grey(pl.BOUND_STYLE["color"])
+    pairs = {(to_rgba(s["color"]), str(s["linestyle"])) for s in pl.PAPER_STYLES}
+    assert len(pairs) == len(pl.PAPER_STYLES)
     many = {f"run {k}": synthetic(np.ones((3, 2)) * k) for k in range(10)}
-    art = pl.plot_cost(many)
+    art = pl.plot_cost(many, style="paper")
     assert all(is_grey(c) for c in all_line_colours(art.figure))
     styles = [(ln.get_color(), ln.get_linestyle()) for (ln,) in list(art.lines.values())[:8]]
     assert len(set(styles)) == 8  # the first eight runs are told apart without colour
+
+
+def test_screen_styles_are_the_default_and_change_colour_and_line_together():
+    assert pl.DEFAULT_STYLES is pl.SCREEN_STYLES
+    first = pl.SCREEN_STYLES[: len(pl.OKABE_ITO)]
+    assert [s["color"] for s in first] == list(pl.OKABE_ITO)  # one colour each before any repeats
+    assert len({str(s["linestyle"]) for s in pl.SCREEN_STYLES[:4]}) == 4  # apart in greyscale too
+    pairs = {(s["color"], str(s["linestyle"])) for s in pl.SCREEN_STYLES}
+    assert len(pairs) == len(pl.SCREEN_STYLES)
+    art = pl.plot_cost({"a": synthetic(np.ones((3, 2))), "b": synthetic(np.zeros((3, 2)))})
+    colours = [to_rgba(ln.get_color()) for (ln,) in art.lines.values()]
+    assert colours == [to_rgba(c) for c in pl.OKABE_ITO[:2]]
+
+
+def test_unknown_style_is_refused(runs):
+    with pytest.raises(ValueError, match="'screen'"):
+        pl.plot_cost(runs, style="print")
 
 
 def test_styles_mapping_overrides_one_name(runs):
@@ -115,9 +134,9 @@ def test_styles_mapping_overrides_one_name(runs):
 
 # -- state and input ----------------------------------------------------------------------
 def test_state_and_input_bounds_labels_and_steps(runs):
-    art = pl.plot_state_and_input(runs, u_bounds=1.5, x_bounds=(-0.5, 2.0))
+    art = pl.plot_state_and_input(runs, u_bounds=1.5, x_bounds=(-0.5, 2.0), style="paper")
     ax_x, ax_u = art.axes
-    assert ax_x.get_ylabel() == "$x_{1}$ [rad]" and ax_u.get_ylabel() == "$u$ [N m]"
+    assert ax_x.get_ylabel() == "$x_{1}$" and ax_u.get_ylabel() == "$u$"  # SYSTEM has no names or units
     assert ax_x.get_xlabel() == ax_u.get_xlabel() == "$t$ [s]"
     u_lines = [b for b in art.bounds if b.axes is ax_u]
     x_lines = [b for b in art.bounds if b.axes is ax_x]
@@ -144,6 +163,37 @@ def test_state_and_input_bounds_from_constraints_and_units(runs):
     art1 = pl.plot_state_and_input(runs, constraints=cons)
     x_lines = [b for b in art1.bounds if b.axes is art1.axes[0]]
     np.testing.assert_allclose(sorted(b.get_ydata()[0] for b in x_lines), [-0.8, 0.8], atol=LINE_TOL)
+
+
+NAMED = lm.LureSystem(
+    SYSTEM.A,
+    SYSTEM.B,
+    SYSTEM.G,
+    SYSTEM.H,
+    beta=1.0,
+    state_names=["angle", "rate"],
+    state_units=["rad", "rad/s"],
+    input_names=["torque"],
+    input_units=["N m"],
+)
+
+
+def test_labels_take_the_plants_names_and_units():
+    run = {"named": simulate(NAMED, lm.LinearFeedback(K), [1.0, 0.0], 1.0, nonlinearity=np.tanh)}
+    assert run["named"].state_units == ("rad", "rad/s")  # carried from the LureSystem
+    ax_x, ax_u = pl.plot_state_and_input(run, state_index=1).axes
+    assert ax_x.get_ylabel() == "rate [rad/s]" and ax_u.get_ylabel() == "torque [N m]"
+    ax_x, ax_u = pl.plot_state_and_input(run, x_unit="deg/s", u_unit="").axes
+    assert ax_x.get_ylabel() == "angle [deg/s]" and ax_u.get_ylabel() == "torque"  # given units win
+    ax = pl.plot_ellipsoids({}, i=1, j=0, trajectories=run).axes[0]
+    assert ax.get_xlabel() == "rate [rad/s]" and ax.get_ylabel() == "angle [rad]"
+    assert "(rate, angle)" in ax.get_title()
+
+
+def test_generic_labels_without_names():
+    tr = synthetic(np.zeros((3, 2)), u=np.zeros((3, 2)), input_units=("A", "V"))
+    ax_x, ax_u = pl.plot_state_and_input({"r": tr}, state_index=1, input_index=1).axes
+    assert ax_x.get_ylabel() == "$x_{2}$" and ax_u.get_ylabel() == "$u_{2}$ [V]"
 
 
 def test_state_and_input_on_given_axes_makes_no_figure(runs):
@@ -185,7 +235,8 @@ def test_projection_contains_runs_of_the_ellipsoid_but_slice_does_not(rng):
     ext = np.abs(proj.regions["E"][0].get_xdata()).max()
     assert ext == pytest.approx(E3.support([1.0, 0.0, 0.0]), rel=POINT_TOL)
     np.testing.assert_array_equal(proj.lines["points"][0].get_xdata(), on_boundary[:, 0])
-    assert proj.axes[0].get_xlabel() == "$x_{1}$ [rad]" and proj.axes[0].get_ylabel() == "$x_{3}$ [rad]"
+    assert proj.axes[0].get_xlabel() == "$x_{1}$" and proj.axes[0].get_ylabel() == "$x_{3}$"
+    assert pl.plot_ellipsoids({"E": E3}, x_unit=("m", "rad")).axes[0].get_xlabel() == "$x_{1}$ [m]"
     assert "projection" in proj.axes[0].get_title() and "slice" in slic.axes[0].get_title()
 
 
@@ -214,13 +265,32 @@ def test_plane_constraint_lines_only_for_rows_in_the_plane():
     assert legend_texts(art.legends[0]) == ["E", "state constraint"]
 
 
-def test_nested_sequence_thin_and_labelled_once():
+def test_nested_sequence_coloured_by_index_with_a_colour_bar():
     nest = [lm.Ellipsoid(np.eye(3), a) for a in (1.0, 0.5, 0.25)]
-    art = pl.plot_ellipsoids({"outer": E3, "nest": nest})
+    runs = {"run": synthetic(np.zeros((3, 3)))}
+    art = pl.plot_ellipsoids({"outer": E3, "nest": nest}, trajectories=runs)
     assert len(art.regions["nest"]) == 3
     assert all(ln.get_linewidth() < art.regions["outer"][0].get_linewidth() for ln in art.regions["nest"])
-    assert legend_texts(art.legends[0]) == ["outer", "nest"]
-    assert all(is_grey(c) for c in all_line_colours(art.figure))
+    assert legend_texts(art.legends[0]) == ["outer", "nest", "run"]
+    colours = [to_rgba(ln.get_color())[:3] for ln in art.regions["nest"]]
+    assert len(set(colours)) == 3  # one colour per index j
+    (bar,) = art.colorbars
+    assert "nest" in bar.ax.get_ylabel() and "$j$" in bar.ax.get_ylabel()
+    np.testing.assert_array_equal(bar.get_ticks(), [0, 1, 2])
+    for k, ln in enumerate(art.regions["nest"]):  # the bar's colour at j is the line's colour
+        assert to_rgba(ln.get_color())[:3] == bar.cmap(bar.norm(k))[:3]
+    assert not any(is_grey(c) for c in colours)  # screen: a colour map
+    assert art.lines["run"][0].get_path_effects()  # drawn over a rim, to stand out from the nest
+
+
+def test_nested_sequence_in_paper_style_or_one_colour():
+    nest = [lm.Ellipsoid(np.eye(3), a) for a in (1.0, 0.5, 0.25)]
+    paper = pl.plot_ellipsoids({"outer": E3, "nest": nest}, style="paper")
+    assert all(is_grey(c) for c in all_line_colours(paper.figure))
+    assert len(paper.colorbars) == 1
+    plain = pl.plot_ellipsoids({"nest": nest}, styles={"nest": {"color": "0.3"}}, colorbar=False)
+    assert plain.colorbars == () and {ln.get_color() for ln in plain.regions["nest"]} == {"0.3"}
+    assert legend_texts(plain.legends[0]) == ["nest"]
 
 
 def test_ellipsoid_bad_arguments():
@@ -232,31 +302,92 @@ def test_ellipsoid_bad_arguments():
         pl.plot_ellipsoids({"E": E3, "F": lm.Ellipsoid(np.eye(2), 1.0)})
     with pytest.raises(ValueError, match="nothing to draw"):
         pl.plot_ellipsoids({})
+    with pytest.raises(ValueError, match="style"):
+        pl.plot_ellipsoids({"E": E3}, style="grey")
 
 
 # -- robustness ---------------------------------------------------------------------------
+BOX = lm.Constraints.box(2, 1, x_max=[0.5, None], u_max=1.5)  # |x1| <= 0.5, |u| <= 1.5
+X1 = [1.0, 0.5, -0.3, 0.2, 0.0]  # starts outside, crosses 0 at k = 2, overshoots to -0.3 then 0.2
+U = [0.3, -0.9, 0.6, 0.0, 0.0]
+
+
+def swing(scale):
+    x = np.column_stack([scale * np.array(X1), np.zeros(5)])
+    return synthetic(x, u=scale * np.array(U), max_constraint=BOX.max_value(x, scale * np.array(U)[:, None]))
+
+
 def results_grid():
-    x = np.linspace([1.0, 0.0], [0.0, 0.0], 5)
-    return {
-        "A": {"nominal": synthetic(x, max_constraint=0.5), "edge": synthetic(0.5 * x, max_constraint=0.9)},
-        "B": {"nominal": synthetic(x, max_constraint=0.7), "edge": synthetic(0.2 * x, max_constraint=1.2)},
-    }
+    return {"A": {"nominal": swing(1.0), "edge": swing(0.5)}, "B": {"nominal": swing(0.8)}}
 
 
-def test_plot_robustness_grid_and_chart():
+@pytest.mark.parametrize(
+    ("rows", "expected"),
+    [
+        # +x1/0.5 row: from k = 2 on, max(-0.6, 0.4, 0) = 0.4; -x1/0.5 row: <= 0 at k = 0, max 0.6
+        ("state", 0.6),
+        ("input", 0.6),  # max |u| / 1.5 = 0.9 / 1.5
+        ("all", 2.0),  # x1(0) / 0.5: the start, whatever the loop does
+    ],
+)
+def test_constraint_values_of_each_row_group(rows, expected):
+    art = pl.plot_constraint_values({"A": {"nominal": swing(1.0)}}, rows=rows, constraints=BOX)
+    np.testing.assert_allclose(art.lines["nominal"][0].get_xdata(), [expected], rtol=1e-12)
+    assert art.axes[0].get_xlabel() == pl.ROW_GROUPS[rows]
+    limit = art.bounds[0]
+    assert limit.get_xdata()[0] == pytest.approx(1.0) and limit.get_linestyle() != "-"
+
+
+def test_state_overshoot_skips_the_decay_from_the_start_only():
+    x = np.column_stack([[1.0, 0.6, 0.2, 0.1], np.zeros(4)])  # decays without crossing 0
+    art = pl.plot_constraint_values({"A": {"decay": synthetic(x)}}, rows="state", constraints=BOX)
+    np.testing.assert_allclose(art.lines["decay"][0].get_xdata(), [-0.2])  # only the -x1 row: max(-x1) / 0.5
+    assert art.axes[0].get_xlim()[0] < -0.2  # a value below 0 is in view
+
+
+def test_constraint_values_chart_names_legend_and_limit():
+    art = pl.plot_constraint_values(results_grid(), rows="input", constraints=BOX)
+    ax = art.axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["A", "B"]
+    assert legend_texts(art.legends[0]) == ["nominal", "edge", "limit"]
+    assert {ln.get_marker() for (ln,) in art.lines.values()} == {"o", "s"}  # one shape per nonlinearity
+    np.testing.assert_allclose(art.lines["edge"][0].get_xdata(), [0.3])  # only A has "edge"
+    assert ax.get_xlim()[1] > 1.0  # the limit is in view
+
+
+def test_plot_robustness_grid_with_state_and_input_charts():
     res = results_grid()
-    art = pl.plot_robustness(res, x_bounds=1.5, u_bounds=2.0)
-    assert len(art.axes) == 2 * 2 + 1
+    art = pl.plot_robustness(res, constraints=BOX)
+    assert len(art.axes) == 2 * 2 + 2
+    ax_state, ax_input = art.axes[-2:]
     assert [ax.get_title() for ax in art.axes[:2]] == ["A", "B"]
+    assert art.axes[0].get_ylabel() == "$x_{1}$" and art.axes[2].get_ylabel() == "$u$"
+    assert ax_state.get_xlabel() == pl.ROW_GROUPS["state"] and ax_input.get_xlabel() == pl.ROW_GROUPS["input"]
+    assert len(art.lines["nominal"]) == 2 * 2 + 2  # x and u per controller, markers in each chart
+    np.testing.assert_allclose(art.lines["nominal"][-1].get_xdata(), [0.6, 0.48])  # input peaks of A, B
+    (legend,) = art.legends
+    assert legend_texts(legend) == ["nominal", "edge", "constraint"] and art.figure.legends == [legend]
+    drawn = legend.findobj(Line2D)  # each nonlinearity's entry draws its curve and its marker
+    assert {"o", "s"} <= {ln.get_marker() for ln in drawn}
+    curve_styles = {art.lines[name][0].get_linestyle() for name in ("nominal", "edge")}
+    assert curve_styles <= {ln.get_linestyle() for ln in drawn}
+
+
+def test_plot_robustness_without_constraints_shows_the_worst_row():
+    art = pl.plot_robustness(results_grid(), x_bounds=1.5, u_bounds=2.0, x_unit="rad", u_unit="N m")
+    assert len(art.axes) == 2 * 2 + 1
     assert art.axes[0].get_ylabel() == "$x_{1}$ [rad]" and art.axes[2].get_ylabel() == "$u$ [N m]"
-    assert len(art.lines["edge"]) == 2 * 2 + 1  # x and u curves per controller, one set of markers
-    marks = art.lines["edge"][-1]
-    np.testing.assert_allclose(marks.get_ydata(), [0.9, 1.2])
-    limit = art.bounds[-1]
-    assert limit.get_ydata()[0] == pytest.approx(1.0) and limit.get_linestyle() != "-"
-    assert art.axes[-1].get_ylim()[1] > 1.2  # the violation is in view
+    np.testing.assert_allclose(art.lines["nominal"][-1].get_xdata(), [2.0, 1.6])
+    assert art.axes[-1].get_xlabel() == pl.ROW_GROUPS["all"]
+    assert art.axes[-1].get_xlim()[1] > 2.0  # the violation is in view
     assert legend_texts(art.legends[0]) == ["nominal", "edge", "constraint"]
-    assert all(is_grey(c) for c in all_line_colours(art.figure) if c != "none")
+
+
+def test_plot_robustness_rows_share_limits_over_all_columns():
+    res = {"A": {"n": swing(0.1)}, "B": {"n": swing(2.0)}}
+    art = pl.plot_robustness(res, chart=False)
+    lo, hi = art.axes[0].get_ylim()
+    assert lo < -0.3 * 2.0 and hi > 2.0  # B's larger swing is in view, though A was drawn first
 
 
 def test_plot_robustness_without_chart_in_a_subfigure():
@@ -266,13 +397,18 @@ def test_plot_robustness_without_chart_in_a_subfigure():
     assert len(art.axes) == 4 and art.figure is fig
 
 
-def test_constraint_values_need_values():
+def test_constraint_values_bad_arguments():
     res = {"A": {"nominal": synthetic(np.ones((3, 2)))}}
-    with pytest.raises(ValueError, match="max_constraint"):
+    with pytest.raises(ValueError, match="constraints="):
         pl.plot_constraint_values(res)
-    cons = lm.Constraints.box(2, 1, x_max=[0.5, None])
-    art = pl.plot_constraint_values(res, constraints=cons)
-    np.testing.assert_allclose(art.lines["nominal"][0].get_ydata(), [2.0])
+    with pytest.raises(ValueError, match="constraints="):
+        pl.plot_constraint_values(results_grid(), rows="state")
+    with pytest.raises(ValueError, match="rows must be"):
+        pl.plot_constraint_values(res, rows="mixed", constraints=BOX)
+    with pytest.raises(ValueError, match="no input rows"):
+        pl.plot_constraint_values(res, rows="input", constraints=lm.Constraints.box(2, 1, x_max=[0.5, None]))
+    art = pl.plot_constraint_values(res, constraints=lm.Constraints.box(2, 1, x_max=[0.5, None]))
+    np.testing.assert_allclose(art.lines["nominal"][0].get_xdata(), [2.0])
 
 
 # -- files --------------------------------------------------------------------------------

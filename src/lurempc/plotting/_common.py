@@ -1,4 +1,4 @@
-"""Styles, result type and helpers shared by the plot functions (internal)."""
+"""Result type and helpers shared by the plot functions (internal)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.colorbar import Colorbar
 from matplotlib.figure import Figure, SubFigure
 from matplotlib.legend import Legend
 from matplotlib.lines import Line2D
@@ -19,16 +20,9 @@ from .._files import write_bytes_atomic
 from ..constraints import Constraints
 from ..errors import ArgumentError, ArgumentTypeError, DimensionError
 from ..simulate import Trajectory
+from ._labels import axis_label, input_label, state_label
+from ._styles import BOUND_STYLE
 
-DEFAULT_STYLES: tuple[Mapping[str, Any], ...] = tuple(
-    {"color": c, "linestyle": ls, "linewidth": 1.6} for ls in ("-", "--", ":", "-.") for c in ("0.0", "0.6")
-)
-"""Black solid, grey solid, black dashed, grey dashed, black dotted, ... (as in Fig. 4)."""
-
-BOUND_STYLE: Mapping[str, Any] = {"color": "0.0", "linestyle": (0, (7, 4)), "linewidth": 0.9}
-"""Constraint lines: thin, black, long dashes (unlike the curves' thicker ``--``)."""
-
-MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<")
 SUPPORTED_FORMATS = ("png", "svg", "pdf")
 Styles = Mapping[str, Mapping[str, Any]] | None
 Interval = float | tuple[float, float] | None
@@ -50,6 +44,8 @@ class FigureArtists:
     bounds : tuple of Line2D
         The constraint lines (dashed).
     legends : tuple of Legend
+    colorbars : tuple of Colorbar
+        The colour bars (the index j of a nested sequence of ellipsoids).
     """
 
     axes: tuple[Axes, ...]
@@ -57,6 +53,7 @@ class FigureArtists:
     regions: Mapping[str, tuple[Line2D, ...]] = field(default_factory=dict)
     bounds: tuple[Line2D, ...] = ()
     legends: tuple[Legend, ...] = ()
+    colorbars: tuple[Colorbar, ...] = ()
 
     @property
     def figure(self) -> Figure:
@@ -64,29 +61,10 @@ class FigureArtists:
         fig = self.axes[0].figure
         while isinstance(fig, SubFigure):
             fig = fig.figure
-        return fig  # type: ignore[return-value]
+        return fig
 
 
 # -- helpers ------------------------------------------------------------------------------
-def axis_label(name: str, unit: str | None) -> str:
-    return f"{name} [{unit}]" if unit else name
-
-
-def state_symbol(i: int) -> str:
-    return f"$x_{{{i + 1}}}$"
-
-
-def style_map(names: Sequence[str], styles: Styles) -> dict[str, dict[str, Any]]:
-    """``styles[name]`` where given, else the next of :data:`DEFAULT_STYLES`, in order."""
-    out, k = {}, 0
-    for name in names:
-        if styles is not None and name in styles:
-            out[name] = dict(styles[name])
-        else:
-            out[name], k = dict(DEFAULT_STYLES[k % len(DEFAULT_STYLES)]), k + 1
-    return out
-
-
 def new_axes(ax: Axes | None, figsize: tuple[float, float]) -> Axes:
     return ax if ax is not None else plt.subplots(figsize=figsize, layout="constrained")[1]
 
@@ -173,9 +151,12 @@ def draw_state_input(
     units: tuple[str | None, str | None, str | None],
     bound_label: str,
 ) -> tuple[dict[str, tuple[Line2D, ...]], list[Line2D]]:
-    """Draw x_i(t) on ax_x and u_j(t) on ax_u (as stored: steps at the sampling instants)."""
-    i, j, m, xb, ub = resolved
-    lines = {
+    """Draw x_i(t) on ax_x and u_j(t) on ax_u (as stored: steps at the sampling instants).
+
+    ``units`` = (time, state, input); a state or input unit of None is the plant's (the first run's).
+    """
+    i, j, _, xb, ub = resolved
+    lines: dict[str, tuple[Line2D, ...]] = {
         name: (
             ax_x.plot(tr.t, tr.x[:, i], label=name, **st[name])[0],
             ax_u.plot(tr.t, tr.u[:, j], label=name, **st[name])[0],
@@ -184,24 +165,30 @@ def draw_state_input(
     }
     bounds = draw_bounds(ax_x, xb, bound_label)
     bounds += draw_bounds(ax_u, ub, "_nolegend_" if bounds else bound_label)
-    ax_x.set_ylabel(axis_label(state_symbol(i), units[1]))
-    ax_u.set_ylabel(axis_label("$u$" if m == 1 else f"$u_{{{j + 1}}}$", units[2]))
+    first = next(iter(runs.values()))
+    ax_x.set_ylabel(state_label(first, i, units[1]))
+    ax_u.set_ylabel(input_label(first, j, units[2]))
     for ax in (ax_x, ax_u):
         time_axis(ax, runs, units[0])
     return lines, bounds
 
 
-def place_legend(ax: Axes, handles: Sequence[Line2D], outside: bool, ncol: int) -> Legend:
-    """Below the axes of a figure made here (so no data is hidden), else inside ``ax``."""
-    handles = [h for h in handles if not str(h.get_label()).startswith("_")]
+def place_legend(
+    ax: Axes, handles: Sequence[Any], outside: bool, ncol: int, labels: Sequence[str] | None = None
+) -> Legend:
+    """Below the axes of a figure made here (so no data is hidden), else inside ``ax``.
+
+    ``handles`` are artists (labelled by their own label; "_..." ones are left out), or, with
+    ``labels``, any legend handles (e.g. a (line, marker) tuple drawn as one entry).
+    """
+    if labels is None:
+        handles = [h for h in handles if not str(h.get_label()).startswith("_")]
+        labels = [str(h.get_label()) for h in handles]
     if outside:
-        return ax.get_figure().legend(
-            handles=handles,
-            loc="outside lower center",  # type: ignore[union-attr]
-            ncol=min(len(handles), ncol),
-            frameon=False,
+        return ax.get_figure().legend(  # type: ignore[union-attr]
+            handles, labels, loc="outside lower center", ncol=min(len(handles), ncol), frameon=False
         )
-    return ax.legend(handles=handles, loc="best", fontsize="small")
+    return ax.legend(handles, labels, loc="best", fontsize="small")
 
 
 def save_figure(

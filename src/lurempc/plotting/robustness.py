@@ -1,11 +1,13 @@
-"""Robustness figures: runs under several sector members, worst constraint values."""
+"""Robustness figures: runs under several sector members, and how close each came to its constraints."""
 
 from __future__ import annotations
 
 import textwrap
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import matplotlib.pyplot as plt
+import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure, SubFigure
 from matplotlib.lines import Line2D
@@ -13,9 +15,8 @@ from matplotlib.ticker import MaxNLocator
 
 from ..constraints import Constraints
 from ..errors import ArgumentError
+from ..simulate import Trajectory
 from ._common import (
-    BOUND_STYLE,
-    MARKERS,
     FigureArtists,
     Interval,
     Results,
@@ -25,8 +26,19 @@ from ._common import (
     new_axes,
     place_legend,
     resolve_indices,
-    style_map,
 )
+from ._styles import BOUND_STYLE, MARKERS, style_map
+
+ROW_GROUPS = {
+    "all": r"worst $c_i^\top x + d_i^\top u$ over the run",
+    "state": "state rows: peak $c_i^\\top x$ after\nit first reaches 0 (the overshoot)",
+    "input": "input rows: peak $d_i^\\top u$\n($|u|/u_{\\max}$ for a box)",
+}
+"""The value :func:`plot_constraint_values` shows for each choice of ``rows``, as its axis label."""
+BAND = 0.7
+"""Part of a controller's band (of height 1) that its markers spread over."""
+NAME_WIDTH = 16
+"""Controller names longer than this are wrapped in the chart (before a parenthesis if they have one)."""
 
 
 def _check_results(results: Results) -> list[str]:
@@ -40,27 +52,90 @@ def _check_results(results: Results) -> list[str]:
     return names
 
 
+def _wrap(name: str) -> str:
+    if len(name) <= NAME_WIDTH:
+        return name
+    head, paren, tail = name.rpartition(" (")
+    return f"{head}\n({tail}" if paren and len(head) <= NAME_WIDTH else textwrap.fill(name, NAME_WIDTH)
+
+
+def _after_first_zero(values: np.ndarray) -> float:
+    """max over the columns of each column's maximum from the first sample ≤ 0 on (NaN if none reaches 0)."""
+    peaks = [v[np.argmax(v <= 0.0) :].max() for v in values.T if np.any(v <= 0.0)]
+    return float(max(peaks)) if peaks else float("nan")
+
+
+def constraint_value(run: Trajectory, rows: str, constraints: Constraints | None, where: str) -> float:
+    """The value of one run shown by :func:`plot_constraint_values` (``where`` names it in errors)."""
+    if rows not in ROW_GROUPS:
+        raise ArgumentError(f"rows must be one of {sorted(ROW_GROUPS)}, got {rows!r}")
+    if constraints is None:
+        if rows != "all" or run.max_constraint is None:
+            raise ArgumentError(f"{where} needs constraints= (rows={rows!r}; or simulate() with constraints=)")
+        return float(run.max_constraint)
+    values = constraints.values(run.x, run.u)
+    if rows == "all":
+        return float(values.max())
+    state = ~np.any(constraints.D != 0.0, axis=1) & np.any(constraints.C != 0.0, axis=1)
+    inputs = ~np.any(constraints.C != 0.0, axis=1) & np.any(constraints.D != 0.0, axis=1)
+    mask = state if rows == "state" else inputs
+    if not np.any(mask):
+        raise ArgumentError(f"rows={rows!r}: the constraints have no {rows} rows; use rows='all'")
+    return _after_first_zero(values[:, mask]) if rows == "state" else float(values[:, mask].max())
+
+
+def _draw_markers(
+    ax: Axes, results: Results, names: list[str], st: dict[str, dict[str, Any]], value: Any
+) -> dict[str, tuple[Line2D, ...]]:
+    """One marker per run: controller c in the band around y = c, nonlinearity k at its offset."""
+    lines: dict[str, tuple[Line2D, ...]] = {}
+    step = BAND / max(len(names) - 1, 1)
+    for k, name in enumerate(names):
+        pts = [
+            (value(runs[name], f"results[{ctrl!r}][{name!r}]"), c + (k - (len(names) - 1) / 2) * step)
+            for c, (ctrl, runs) in enumerate(results.items())
+            if name in runs
+        ]
+        xs, ys = zip(*pts, strict=True) if pts else ((), ())
+        marker: dict[str, Any] = {"marker": MARKERS[k % len(MARKERS)], "markersize": 7, "markeredgewidth": 0.7}
+        lines[name] = tuple(
+            ax.plot(xs, ys, linestyle="none", color="0.0", markerfacecolor=st[name]["color"], label=name, **marker)
+        )
+    return lines
+
+
 def plot_constraint_values(
     results: Results,
     *,
+    rows: str = "all",
     constraints: Constraints | None = None,
     ax: Axes | None = None,
     styles: Styles = None,
+    style: str = "screen",
     legend: bool = True,
 ) -> FigureArtists:
-    r"""The worst constraint value max_t max_i (c_iᵀx + d_iᵀu) (eq. 4) of each run, and the limit 1.
+    r"""How close each run came to its constraints c_iᵀx + d_iᵀu ≤ 1 (eq. 4), against the limit 1.
 
-    One group of markers per controller, one marker shape per true nonlinearity: a run
-    met every constraint iff its marker is at or below the dashed line at 1.
+    One row of markers per controller (named on the left), one marker shape and colour
+    per true nonlinearity: a run met the rows shown iff its marker is left of the dashed
+    line at 1.
 
     Parameters
     ----------
     results : mapping of str to mapping of str to Trajectory
         ``{controller: {nonlinearity: run}}``.
+    rows : {"all", "state", "input"}
+        ``"all"`` (default): max over t and all rows, the run's ``max_constraint``; it
+        includes t = 0, so it is often just the start x(0). ``"input"``: the rows with
+        c_i = 0, max over t of d_iᵀu (the input's peak use |u|/u_max for a box).
+        ``"state"``: the rows with d_i = 0, each from the first time c_iᵀx ≤ 0 on (the
+        swing the closed loop makes past the equilibrium, not the decay from x(0));
+        a run with no such row has no marker.
     constraints : Constraints, optional
-        Rows to evaluate; default each run's ``max_constraint`` (simulated with ``constraints=``).
+        Rows to evaluate (needed for ``"state"`` and ``"input"``); default each run's
+        ``max_constraint`` (simulated with ``constraints=``).
     ax : Axes, optional
-    styles, legend :
+    styles, style, legend :
         As in :func:`plot_cost`, per nonlinearity (its ``color`` fills the marker).
 
     Returns
@@ -71,46 +146,68 @@ def plot_constraint_values(
     Raises
     ------
     ValueError
-        If a run has no ``max_constraint`` and no constraints are given.
+        If ``rows`` is unknown, the constraints have no such rows, or a run has no
+        ``max_constraint`` and no constraints are given.
     """
     names = _check_results(results)
-    ax, st, width = new_axes(ax, (4.0, 3.2)), style_map(names, styles), 0.75 / len(names)
-    lines: dict[str, tuple[Line2D, ...]] = {}
-    top = 1.0
-    for k, name in enumerate(names):
-        xs, ys = [], []
-        for c, (ctrl, runs) in enumerate(results.items()):
-            if name not in runs:
-                continue
-            tr = runs[name]
-            if constraints is None and tr.max_constraint is None:
-                raise ArgumentError(
-                    f"results[{ctrl!r}][{name!r}] has no max_constraint: pass constraints= here or to simulate()"
-                )
-            xs.append(c + (k - (len(names) - 1) / 2) * width)
-            ys.append(constraints.max_value(tr.x, tr.u) if constraints is not None else tr.max_constraint)
-        top = max(top, *ys) if ys else top
-        lines[name] = tuple(
-            ax.plot(
-                xs,
-                ys,
-                linestyle="none",
-                marker=MARKERS[k % len(MARKERS)],
-                markersize=7,
-                color="0.0",
-                markerfacecolor=st[name]["color"],
-                label=name,
-            )
-        )
-    limit = ax.axhline(1.0, **BOUND_STYLE, label="limit")
-    ax.set_xticks(
-        range(len(results)), [textwrap.fill(c, 14) for c in results], rotation=30, ha="right", rotation_mode="anchor"
-    )
-    ax.set_xlim(-0.5, len(results) - 0.5)
-    ax.set_ylim(0.0, 1.1 * top)
-    ax.set_ylabel(r"worst $c_i^\top x + d_i^\top u$")
-    legends = (ax.legend(loc="lower right", fontsize="small"),) if legend else ()
+    st = style_map(names, styles, style)
+
+    def value(run: Trajectory, where: str) -> float:
+        return constraint_value(run, rows, constraints, where)
+
+    value(next(iter(next(iter(results.values())).values())), "results")  # check rows and constraints first
+    ax = new_axes(ax, (4.4, 0.5 + 0.55 * len(results)))
+    lines = _draw_markers(ax, results, names, st, value)
+    shown = [x for (ln,) in lines.values() for x in np.asarray(ln.get_xdata(), float) if np.isfinite(x)]
+    limit = ax.axvline(1.0, **BOUND_STYLE, label="limit")
+    ax.set_yticks(range(len(results)), [_wrap(c) for c in results], fontsize="small")
+    ax.set_ylim(len(results) - 0.5, -0.5)  # the first controller on top
+    ax.set_xlim(1.08 * min(0.0, *shown), 1.08 * max(1.0, *shown))
+    ax.set_xlabel(ROW_GROUPS[rows], fontsize="small")
+    ax.grid(axis="x", color="0.9", linewidth=0.6)
+    ax.set_axisbelow(True)
+    legends = (ax.legend(loc="lower left", fontsize="small"),) if legend else ()
     return FigureArtists(axes=(ax,), lines=lines, bounds=(limit,), legends=legends)
+
+
+def _grid(fig: Figure | SubFigure, k: int, charts: Sequence[str]) -> dict[str, Axes]:
+    """x row and u row of k columns, then a chart column: one panel per row, or one spanning both."""
+    side = [charts[0], charts[-1]] if charts else []
+    mosaic = [[f"{row}{c}" for c in range(k)] + side[r : r + 1] * bool(charts) for r, row in enumerate("xu")]
+    return fig.subplot_mosaic(mosaic, width_ratios=[1.0] * k + [1.25] * bool(charts))  # type: ignore[arg-type]
+
+
+def _draw_columns(
+    ax_x: list[Axes],
+    ax_u: list[Axes],
+    results: Results,
+    st: dict[str, dict[str, Any]],
+    resolved: tuple[int, int, int, Any, Any],
+    units: tuple[str | None, str | None, str | None],
+) -> tuple[dict[str, list[Line2D]], list[Line2D]]:
+    """Column c: x_i(t) over u_j(t) of controller c, titled with its name; y axes shared along each row."""
+    curves: dict[str, list[Line2D]] = {}
+    bounds: list[Line2D] = []
+    for c, (ctrl, runs) in enumerate(results.items()):
+        drawn, b = draw_state_input(
+            ax_x[c], ax_u[c], runs, st, resolved, units, "_nolegend_" if bounds else "constraint"
+        )
+        for name, pair in drawn.items():
+            curves.setdefault(name, []).extend(pair)
+        bounds += b
+        ax_x[c].set_title(ctrl, fontsize="medium")
+        ax_x[c].set_xlabel("")
+        ax_x[c].sharex(ax_u[c])
+        ax_x[c].tick_params(labelbottom=False)
+        ax_u[c].xaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]))
+        for ax, row in ((ax_x[c], ax_x), (ax_u[c], ax_u)):
+            if c:
+                ax.sharey(row[0])
+                ax.set_ylabel("")
+                ax.tick_params(labelleft=False)
+    for row in (ax_x, ax_u):
+        row[0].autoscale_view()  # over the data of every column of the row, now that they share it
+    return curves, bounds
 
 
 def plot_robustness(
@@ -123,17 +220,20 @@ def plot_robustness(
     constraints: Constraints | None = None,
     figure: Figure | SubFigure | None = None,
     styles: Styles = None,
+    style: str = "screen",
     chart: bool = True,
     time_unit: str | None = "s",
-    x_unit: str | None = "rad",
-    u_unit: str | None = "N m",
+    x_unit: str | None = None,
+    u_unit: str | None = None,
 ) -> FigureArtists:
     r"""Robustness at a glance: x_i(t) and u_j(t) under each true γ of the sector, per controller.
 
     One column per controller (titled with its name), x_i(t) on top and u_j(t) below,
     one curve per nonlinearity (nominal, sector edges, switching, worst case...) in the
     same style in every column, bounds dashed, y axes shared; then, if ``chart``, a
-    column with :func:`plot_constraint_values`. The legend is below the grid.
+    column of :func:`plot_constraint_values`: with ``constraints``, the state rows beside
+    the x row and the input rows beside the u row, else the worst row of each run. The
+    legend below the grid shows each nonlinearity's curve and marker.
 
     Parameters
     ----------
@@ -143,59 +243,45 @@ def plot_robustness(
         As in :func:`plot_state_and_input`; ``constraints`` also feeds the chart.
     figure : Figure or SubFigure, optional
         An empty (sub)figure to fill; a new figure if None.
-    styles : mapping of str to dict, optional
-        Line2D keywords per nonlinearity name.
+    styles, style :
+        As in :func:`plot_cost`, per nonlinearity name.
     chart : bool
-        Add the worst-constraint-value chart.
+        Add the chart column.
     time_unit, x_unit, u_unit : str or None
+        As in :func:`plot_state_and_input` (None: the plant's units).
 
     Returns
     -------
     FigureArtists
-        ``axes`` = (x axes..., u axes..., chart); ``lines[nonlinearity]`` its curves and marks.
+        ``axes`` = (x axes..., u axes..., chart panels...); ``lines[nonlinearity]`` its
+        curves and markers.
     """
     names = _check_results(results)
     first = next(iter(next(iter(results.values())).values()))
     resolved = resolve_indices(first, state_index, input_index, x_bounds, u_bounds, constraints)
-    k = len(results)
-    size = (2.8 * k + 2.6 * chart, 5.0)
-    fig = figure if figure is not None else plt.figure(figsize=size, layout="constrained")
-    mosaic = [[f"{row}{c}" for c in range(k)] + ["chart"] * chart for row in "xu"]
-    ax_map = fig.subplot_mosaic(mosaic, width_ratios=[1.0] * k + [0.9] * chart)  # type: ignore[arg-type]
+    st, k = style_map(names, styles, style), len(results)
+    charts = (("state", "input") if constraints is not None else ("all",)) if chart else ()
+    fig = figure if figure is not None else plt.figure(figsize=(2.8 * k + 3.6 * chart, 5.2), layout="constrained")
+    ax_map = _grid(fig, k, charts)
     ax_x, ax_u = [ax_map[f"x{c}"] for c in range(k)], [ax_map[f"u{c}"] for c in range(k)]
-    st = style_map(names, styles)
-    curves: dict[str, list[Line2D]] = {name: [] for name in names}
-    bounds: list[Line2D] = []
-    for c, (ctrl, runs) in enumerate(results.items()):
-        drawn, b = draw_state_input(
-            ax_x[c], ax_u[c], runs, st, resolved, (time_unit, x_unit, u_unit), "_nolegend_" if bounds else "constraint"
+    curves, bounds = _draw_columns(ax_x, ax_u, results, st, resolved, (time_unit, x_unit, u_unit))
+    marks: dict[str, Line2D] = {}
+    for rows in charts:
+        art = plot_constraint_values(
+            results, rows=rows, constraints=constraints, ax=ax_map[rows], styles=st, legend=False
         )
-        for name, pair in drawn.items():
-            curves[name] += pair
-        bounds += b
-        ax_x[c].set_title(ctrl, fontsize="medium")
-        ax_x[c].set_xlabel("")
-        ax_x[c].sharex(ax_u[c])
-        ax_x[c].tick_params(labelbottom=False)
-        ax_u[c].xaxis.set_major_locator(MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]))
-        for ax, row in ((ax_x[c], ax_x), (ax_u[c], ax_u)):
-            if c:
-                ax.sharey(row[0])
-                ax.set_ylabel("")
-                ax.tick_params(labelleft=False)
-    handles = [curves[name][0] for name in names] + bounds
-    legends = [place_legend(ax_x[0], handles, outside=True, ncol=6)]
-    axes = [*ax_x, *ax_u]
-    if chart:
-        art = plot_constraint_values(results, constraints=constraints, ax=ax_map["chart"], styles=st, legend=False)
-        axes.append(ax_map["chart"])
+        for name, (ln,) in art.lines.items():
+            curves[name].append(ln)
+            marks.setdefault(name, ln)
         bounds += art.bounds
-        for name, marks in art.lines.items():
-            curves[name] += marks
-        ax_map["chart"].set_title("constraints (≤ 1)", fontsize="medium")
+    if charts:
+        ax_map[charts[0]].set_title("constraints (≤ 1)", fontsize="medium")
+    handles = [(curves[name][0], marks[name]) if name in marks else curves[name][0] for name in names]
+    labels = [*names, "constraint"] if bounds else names
+    legend = place_legend(ax_x[0], [*handles, *bounds[:1]], outside=True, ncol=6, labels=labels)
     return FigureArtists(
-        axes=tuple(axes),
+        axes=(*ax_x, *ax_u, *(ax_map[r] for r in charts)),
         lines={key: tuple(v) for key, v in curves.items()},
         bounds=tuple(bounds),
-        legends=tuple(legends),
+        legends=(legend,),
     )

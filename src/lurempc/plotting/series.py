@@ -13,15 +13,15 @@ from ._common import (
     FigureArtists,
     Interval,
     Styles,
-    axis_label,
     check_runs,
     draw_state_input,
     new_axes,
     place_legend,
     resolve_indices,
-    style_map,
     time_axis,
 )
+from ._labels import axis_label
+from ._styles import style_map
 
 
 def plot_cost(
@@ -29,6 +29,7 @@ def plot_cost(
     *,
     ax: Axes | None = None,
     styles: Styles = None,
+    style: str = "screen",
     time_unit: str | None = "s",
     cost_unit: str | None = None,
     legend: bool = True,
@@ -43,9 +44,12 @@ def plot_cost(
         A new figure if None.
     styles : mapping of str to dict, optional
         Line2D keywords per name (e.g. ``{"linear": {"color": "0.6"}}``); other names
-        take :data:`DEFAULT_STYLES` in order. Reuse one mapping to keep styles across figures.
+        take the styles of ``style`` in order. Reuse one mapping to keep styles across figures.
+    style : {"screen", "paper"}
+        ``"screen"`` (default): the colour-blind safe :data:`SCREEN_STYLES`, colour and line
+        style changing together; ``"paper"``: the greyscale :data:`PAPER_STYLES` for print.
     time_unit, cost_unit : str or None
-        Units of the axis labels (None: no unit).
+        Units of the axis labels (None or "": no unit).
     legend : bool
 
     Returns
@@ -69,7 +73,7 @@ def plot_cost(
     """
     check_runs(trajectories)
     ax = new_axes(ax, (5.0, 3.4))
-    st = style_map(list(trajectories), styles)
+    st = style_map(list(trajectories), styles, style)
     lines = {name: tuple(ax.plot(tr.t, tr.cost, label=name, **st[name])) for name, tr in trajectories.items()}
     time_axis(ax, trajectories, time_unit)
     ax.set_ylabel(axis_label("$J$", cost_unit))
@@ -88,9 +92,10 @@ def plot_state_and_input(
     constraints: Constraints | None = None,
     axes: Sequence[Axes] | None = None,
     styles: Styles = None,
+    style: str = "screen",
     time_unit: str | None = "s",
-    x_unit: str | None = "rad",
-    u_unit: str | None = "N m",
+    x_unit: str | None = None,
+    u_unit: str | None = None,
     legend: bool = True,
 ) -> FigureArtists:
     r"""x_i(t) and u_j(t) of several runs side by side, with the bounds dashed (Fig. 5–7).
@@ -110,10 +115,14 @@ def plot_state_and_input(
         For a bound not given: the rows (eq. 4) involving only x_i (only u_j).
     axes : (Axes, Axes), optional
         State and input axes; a new 1×2 figure (legend below) if None.
-    styles, legend :
+    styles, style, legend :
         As in :func:`plot_cost`.
-    time_unit, x_unit, u_unit : str or None
-        Units of the labels (defaults s, rad, N m: the arm's angle and motor torque).
+    time_unit : str or None
+        Unit of the time axes (default s; None or "" for none).
+    x_unit, u_unit : str or None
+        Units of x_i and u_j; None (default) takes the plant's (``state_units``,
+        ``input_units`` of the first run, from its LureSystem), "" draws none. The labels
+        are the plant's names, or x₁.., u (u₁..) when it has none.
 
     Returns
     -------
@@ -127,7 +136,7 @@ def plot_state_and_input(
     """
     resolved = resolve_indices(check_runs(trajectories), state_index, input_index, x_bounds, u_bounds, constraints)
     ax_x, ax_u = axes if axes is not None else plt.subplots(1, 2, figsize=(9.0, 3.8), layout="constrained")[1]
-    st = style_map(list(trajectories), styles)
+    st = style_map(list(trajectories), styles, style)
     units = (time_unit, x_unit, u_unit)
     lines, bounds = draw_state_input(ax_x, ax_u, trajectories, st, resolved, units, "constraint")
     handles = [ln[0] for ln in lines.values()] + bounds
