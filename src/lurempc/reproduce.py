@@ -38,12 +38,13 @@ LABELS = {
     "robust_nmpc": "Robust NMPC (Thm 3)",
     "offline_nmpc": "Offline NMPC (Alg. 1-2)",
 }
-# the paper's Fig. 4: offline black solid, QIH grey solid, robust black dashed, linear grey dashed
+# the paper's Fig. 4 pairs the line styles (offline and QIH solid, robust and linear dashed); on
+# screen the four take colours of Okabe and Ito's colour-blind safe palette
 STYLES = {
-    LABELS["offline_nmpc"]: {"color": "0.0", "linestyle": "-"},
-    LABELS["qih_nmpc"]: {"color": "0.6", "linestyle": "-"},
-    LABELS["robust_nmpc"]: {"color": "0.0", "linestyle": "--"},
-    LABELS["linear"]: {"color": "0.6", "linestyle": "--"},
+    LABELS["offline_nmpc"]: {"color": "#0072B2", "linestyle": "-"},
+    LABELS["qih_nmpc"]: {"color": "#D55E00", "linestyle": "-"},
+    LABELS["robust_nmpc"]: {"color": "#009E73", "linestyle": "--"},
+    LABELS["linear"]: {"color": "#CC79A7", "linestyle": "--"},
 }
 SHORT_LABELS = {
     "linear": "Linear",
