@@ -326,6 +326,18 @@ def _summary(
     }
 
 
+RESULT_COLUMNS = (
+    ("J(T)", "J_final", "{:.4f}"),
+    ("max |u|\n[N m]", "max_abs_u", "{:.3f}"),
+    ("worst\nrow", "worst_constraint", "{:.3f}"),
+    ("|x(T)|", "final_state_norm", "{:.2e}"),
+    ("settled", "settled", None),
+    ("median step\n[ms]", "compute_median_ms", "{:.3f}"),
+    ("fallbacks", "fallbacks", "{}"),
+)
+"""The final table of ``lurempc reproduce``: (header, key of the controller's metrics, format)."""
+
+
 def run_cli(settings: ReproduceSettings, *, as_json: bool = False) -> int:
     """``lurempc reproduce``: the study with a progress display and a final table.
 
@@ -334,9 +346,8 @@ def run_cli(settings: ReproduceSettings, *, as_json: bool = False) -> int:
     """
     from rich.console import Console
     from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-    from rich.table import Table
 
-    console = Console(width=max(Console().width, 110), stderr=as_json)
+    console = Console(width=max(Console().width, 110), stderr=as_json, log_path=False)
     with Progress(
         SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=console, transient=False
     ) as bar:
@@ -348,26 +359,35 @@ def run_cli(settings: ReproduceSettings, *, as_json: bool = False) -> int:
 
         study = reproduce(settings, progress=step)
         bar.update(task, description="done")
-    s = study.summary
     if as_json:
-        print(json.dumps(s, indent=2, allow_nan=False))
+        print(json.dumps(study.summary, indent=2, allow_nan=False))
         return 0
-    table = Table(title=f"Robot arm, J(t) over {s['settings']['t_final']} s from x0 = {s['settings']['x0']}")
-    for col in ("controller", "J(T)", "max |u|", "worst row", "|x(T)|", "settled", "step [ms]", "fallbacks"):
-        table.add_column(col, justify="right" if col != "controller" else "left")
-    for key, m in s["controllers"].items():
-        table.add_row(
-            SHORT_LABELS[key],
-            f"{m['J_final']:.4f}",
-            f"{m['max_abs_u']:.3f}",
-            f"{m['worst_constraint']:.3f}",
-            f"{m['final_state_norm']:.2e}",
-            "yes" if m["settled"] else "no",
-            f"{m['compute_median_ms']:.3f}",
-            str(m["fallbacks"]),
-        )
-    console.print(table)
-    for f in s["findings"]:
-        console.print(("[green]agrees[/green]  " if f["agrees"] else "[red]differs[/red] ") + f["claim"])
-    console.print(f"Wrote {len(study.files)} files to {settings.out} in {s['wall_time_s']:.1f} s")
+    print_results(console, study.summary)
+    console.print(f"Wrote {len(study.files)} files to {settings.out} in {study.summary['wall_time_s']:.1f} s")
     return 0
+
+
+def print_results(console: Any, summary: dict[str, Any]) -> None:
+    """The final table (one row per controller, units in the headers) and each finding with its measurement.
+
+    ``console`` is a :class:`rich.console.Console`.
+    """
+    from rich.markup import escape
+    from rich.table import Table
+
+    s = summary
+    table = Table(title=f"Robot arm, J(t) over {s['settings']['t_final']} s from x0 = {s['settings']['x0']}")
+    table.add_column("controller", justify="left")
+    for header, _, _ in RESULT_COLUMNS:
+        table.add_column(escape(header), justify="right")  # "[ms]" is not a style
+    for key, m in s["controllers"].items():
+        cells = [("yes" if m[k] else "no") if fmt is None else fmt.format(m[k]) for _, k, fmt in RESULT_COLUMNS]
+        table.add_row(SHORT_LABELS.get(key, key), *cells)
+    console.print(table)
+    grid = Table.grid(padding=(0, 1))
+    grid.add_column(no_wrap=True)
+    grid.add_column(overflow="fold")
+    for f in s["findings"]:
+        mark = "[green]agrees[/green]" if f["agrees"] else "[red]differs[/red]"
+        grid.add_row(mark, f"{escape(f['claim'])}\n[dim]measured: {escape(f['measured'])}[/dim]")
+    console.print(grid)
