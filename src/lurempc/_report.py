@@ -193,15 +193,30 @@ def write_report(summary: Mapping[str, Any], labels: Mapping[str, str], figures:
                     else "the ordering of Fig. 4 does not depend on this choice here."
                 ),
             ]
-    lines += ["", "## Robustness (worst constraint value over the run; ≤ 1 is feasible)", ""]
-    rob = s["robustness"]
-    cases = sorted({c for v in rob.values() for c in v})
-    lines.append("| controller | " + " | ".join(cases) + " |")
-    lines.append("|---|" + "---:|" * len(cases))
-    for ctrl, per in rob.items():
-        cells = [
-            ("n/a" if c not in per else f"{per[c]['worst_constraint']:.3f} (J {per[c]['J_final']:.3f})") for c in cases
-        ]
-        lines.append(f"| {labels.get(ctrl, ctrl)} | " + " | ".join(cells) + " |")
+    lines += ["", *_robustness_table(s["robustness"], labels)]
     lines += ["", s.get("robustness_note", ""), ""]
     return "\n".join(lines)
+
+
+def _robustness_table(rob: Mapping[str, Mapping[str, Mapping[str, Any]]], labels: Mapping[str, str]) -> list[str]:
+    """Per controller and true nonlinearity: the worst row, J(T) and the input's peak."""
+    cases = sorted({c for v in rob.values() for c in v})
+    lines = [
+        "## Robustness",
+        "",
+        "Each cell: the worst constraint value over the run (≤ 1 is feasible; it includes t = 0, so it "
+        "is never below the start's), then J(T) and max abs u (`u`). The figure `robustness` shows, per "
+        "run, the input's peak and the states' overshoot.",
+        "",
+        "| controller | " + " | ".join(cases) + " |",
+        "|---|" + "---:|" * len(cases),
+    ]
+    for ctrl, per in rob.items():
+        cells = [
+            "n/a"
+            if c not in per
+            else f"{per[c]['worst_constraint']:.3f} (J {per[c]['J_final']:.3f}, u {per[c]['max_abs_u']:.3f})"
+            for c in cases
+        ]
+        lines.append(f"| {labels.get(ctrl, ctrl)} | " + " | ".join(cells) + " |")
+    return lines
