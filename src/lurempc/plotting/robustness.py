@@ -35,7 +35,7 @@ ROW_GROUPS = {
     "input": "input rows: peak $d_i^\\top u$\n($|u|/u_{\\max}$ for a box)",
 }
 """The value :func:`plot_constraint_values` shows for each choice of ``rows``, as its axis label."""
-BAND = 0.7
+BAND = 0.8
 """Part of a controller's band (of height 1) that its markers spread over."""
 NAME_WIDTH = 16
 """Controller names longer than this are wrapped in the chart (before a parenthesis if they have one)."""
@@ -97,7 +97,7 @@ def _draw_markers(
             if name in runs
         ]
         xs, ys = zip(*pts, strict=True) if pts else ((), ())
-        marker: dict[str, Any] = {"marker": MARKERS[k % len(MARKERS)], "markersize": 7, "markeredgewidth": 0.7}
+        marker: dict[str, Any] = {"marker": MARKERS[k % len(MARKERS)], "markersize": 5.5, "markeredgewidth": 0.6}
         lines[name] = tuple(
             ax.plot(xs, ys, linestyle="none", color="0.0", markerfacecolor=st[name]["color"], label=name, **marker)
         )
