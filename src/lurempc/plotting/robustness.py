@@ -53,6 +53,7 @@ def _check_results(results: Results) -> list[str]:
 
 
 def _wrap(name: str) -> str:
+    """A controller name on lines of at most :data:`NAME_WIDTH` characters where possible."""
     if len(name) <= NAME_WIDTH:
         return name
     head, paren, tail = name.rpartition(" (")
@@ -117,8 +118,9 @@ def plot_constraint_values(
     r"""How close each run came to its constraints c_iᵀx + d_iᵀu ≤ 1 (eq. 4), against the limit 1.
 
     One row of markers per controller (named on the left), one marker shape and colour
-    per true nonlinearity: a run met the rows shown iff its marker is left of the dashed
-    line at 1.
+    per true nonlinearity, and the limit 1 dashed: with ``rows="all"`` a run met every
+    constraint iff its marker is left of it; ``"state"`` and ``"input"`` show what differs
+    between the closed loops when the worst row is the start x(0) for all of them.
 
     Parameters
     ----------
