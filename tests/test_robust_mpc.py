@@ -28,6 +28,17 @@ JUMP_TOL = 1e-4  # late in a long run, |Δu| at a sampling instant ≤ JUMP_TOL 
 SETTLE = 0.05  # ‖x(2.5)‖∞ ≤ SETTLE ‖x0‖∞
 LEVEL_TOL = 1e-6  # x_kᵀX_k⁻¹x_k at the optimum, where (33b) is active (back-off 1e-7, gaps 1e-7)
 REPEAT_RTOL = 1e-9  # the same first problem solved twice from a reset
+SCALED_RTOL = 1e-12  # (sX, sα) formed in floating point: rounding only
+J_REF, U_REF = 1.5762318222913319, 0.7538444520504154
+"""J(2.5) and max |u| of the arm's closed loop (Sec. 8) with Clarabel at every step, before the
+compiled IPM existed (the figures of ``lurempc reproduce``)."""
+J_RTOL = 3e-5
+"""J(2.5) and max |u| against J_REF, U_REF, relatively: |ΔJ| ≤ 5e-5, the four decimals that
+``lurempc reproduce`` prints. α_k is optimal to the solvers' gap 1e-7, but K_k only to about
+1e-3 (min α is flat in some directions of Y, see K_RTOL), and J depends on K_k at first order.
+Measured: 9.3e-6 with Clarabel alone (one AlmostSolved answer at the second step, verified and
+applied; the data differ from the reference's in rounding), 7e-8 with the IPM, 7e-10 for max |u|
+(at t = 0, the first solve)."""
 
 
 def _mpc(arm, **kw):
@@ -165,6 +176,10 @@ def test_is_a_controller(arm):
     law = mpc.law(0.0, arm.x0)
     assert law.gain.shape == (1, 4)
     assert {"alpha", "status", "fallback", "frozen", "wall_time", "solver_time", "iterations", "level"} <= set(law.info)
+    assert {"X", "P", "certified", "source", "solver", "fallback_reason", "solver_error"} <= set(law.info)
+    assert law.info["solver"] == "clarabel" and law.info["source"] == "sdp"  # the first problem of a run
+    assert np.allclose(law.info["P"], law.info["alpha"] * np.linalg.inv(law.info["X"]), rtol=1e-9, atol=0)
+    assert not law.info["X"].flags.writeable and not law.info["P"].flags.writeable
     assert law.info["level"] == pytest.approx(1.0, abs=LEVEL_TOL)  # (33b) is active at the optimum
     assert mpc.ellipsoid.contains(arm.x0, rtol=LEVEL_TOL)
 
@@ -179,6 +194,41 @@ def test_nominal_closed_loop(arm, arm_linear, nominal):
     assert np.abs(tr.x[-1]).max() <= SETTLE * np.abs(arm.x0).max()
     assert np.abs(lin.x[-1]).max() > np.abs(tr.x[-1]).max()
     assert np.abs(tr.u).max() <= arm.u_max * (1 + ROW_TOL)
+
+
+@pytest.mark.parametrize("solver", ["auto", "clarabel"])
+def test_the_papers_closed_loop_is_unchanged(arm, nominal, solver):
+    """Sec. 8: J(2.5) = 1.5762, max |u|, no fallback, α_k non-increasing, frozen at the floor."""
+    tr = nominal[1] if solver == "auto" else _run(arm, _mpc(arm, solver="clarabel"))
+    assert tr.final_cost == pytest.approx(J_REF, rel=J_RTOL)
+    assert np.abs(tr.u).max() == pytest.approx(U_REF, rel=J_RTOL)
+    assert tr.fallbacks == 0
+    _check_theorem3(tr)
+    alpha = np.array([i["alpha"] for i in tr.step_info])
+    assert np.all(np.diff(alpha) <= 0.0)
+    frozen = [i["frozen"] for i in tr.step_info]
+    assert frozen[-1] and alpha[frozen.index(True)] <= max(
+        robust_mpc.ALPHA_FLOOR_RATIO * alpha[0], robust_mpc.ALPHA_FLOOR_MIN
+    )
+    online = {i["solver"] for i in tr.step_info[1:] if i["source"] == "sdp"}
+    assert online == ({"ipm"} if nominal[0].backend == "ipm" and solver == "auto" else {"clarabel"})
+
+
+def test_without_a_compiler_clarabel_solves_every_step(arm, monkeypatch):
+    from lurempc.control import _ipm33
+
+    monkeypatch.setattr(_ipm33, "c_compiler", lambda: None)
+    mpc = _mpc(arm)
+    assert mpc.backend == "clarabel" and "no C compiler" in mpc.backend_note
+    tr = _run(arm, mpc, t_final=0.5)
+    assert {i["solver"] for i in tr.step_info} == {"clarabel"}
+    assert tr.final_cost == pytest.approx(nominal_cost_until(arm, 0.5), rel=J_RTOL)
+    with pytest.raises(lm.errors.MissingDependencyError, match="no C compiler"):
+        _mpc(arm, solver="ipm")
+
+
+def nominal_cost_until(arm, t_final):
+    return _run(arm, _mpc(arm, solver="clarabel"), t_final=t_final).final_cost
 
 
 def test_reset_makes_runs_reproducible(arm, nominal):
@@ -266,41 +316,47 @@ def test_alpha_floor_zero_keeps_solving(arm):
 
 
 # -- failures -----------------------------------------------------------------------------
-def test_failed_solve_falls_back_to_previous_gain(arm, monkeypatch):
-    mpc = _mpc(arm)
-    real = mpc._problem.solve
+def test_failed_solve_falls_back_to_the_scaled_certificate(arm, monkeypatch):
+    """A solve without an answer: the previous gain with the bound tightened to V(x_k) = s α."""
+    mpc = _mpc(arm, solver="clarabel")
+    real = mpc._clarabel.solve
     calls = {"n": 0}
 
-    def flaky(x, *, scale=1.0):
+    def flaky(x, **kw):
         calls["n"] += 1
         if calls["n"] in (3, 4):
             return ConicSolution("user_limit", None, None, None, 1e-3, 1)
-        return real(x, scale=scale)
+        return real(x, **kw)
 
-    monkeypatch.setattr(mpc._problem, "solve", flaky)
+    monkeypatch.setattr(mpc._clarabel, "solve", flaky)
     tr = _run(arm, mpc)
     info = tr.step_info
     assert [i["fallback"] for i in info[:5]] == [False, False, True, True, False]
-    assert tr.fallbacks >= 2  # (plus any inaccurate solve near the floor)
-    assert info[2]["status"] == "user_limit"
-    assert info[2]["alpha"] == info[3]["alpha"] == info[1]["alpha"]
+    assert [i["source"] for i in info[1:5]] == ["sdp", "scaled", "scaled", "sdp"]
+    assert info[2]["status"] == "user_limit" and info[2]["fallback_reason"] == "no_answer"
+    assert tr.fallbacks == 2
+    assert info[3]["alpha"] < info[2]["alpha"] < info[1]["alpha"]  # s α with s = x_kᵀX⁻¹x_k < 1
+    assert info[2]["level"] == pytest.approx(1.0, abs=LEVEL_TOL)  # x_k on the scaled ellipsoid
+    s = info[2]["alpha"] / info[1]["alpha"]
+    assert np.allclose(info[2]["X"], s * info[1]["X"], rtol=SCALED_RTOL, atol=0)  # (sX, sY, sα)
     _check_theorem3(tr)
 
 
 def test_unverified_solution_is_not_applied(arm, monkeypatch):
-    mpc = _mpc(arm)
+    mpc = _mpc(arm, solver="clarabel")
     K0 = mpc.law(0.0, arm.x0).gain.copy()
-    real = mpc._problem.solve
+    real = mpc._clarabel.solve
 
-    def wrong(x, *, scale=1.0):
-        sol = real(x, scale=scale)
+    def wrong(x, **kw):
+        sol = real(x, **kw)
         return ConicSolution(
             sol.status, 10.0 * sol.X, 10.0 * sol.Y, sol.alpha, sol.solver_time, sol.iterations
         )  # violates the constraint rows
 
-    monkeypatch.setattr(mpc._problem, "solve", wrong)
+    monkeypatch.setattr(mpc._clarabel, "solve", wrong)
     law = mpc.law(0.125, 0.9 * arm.x0)
     assert law.info["fallback"] and law.info["status"] == "optimal"
+    assert law.info["fallback_reason"] == "unverified" and law.info["source"] == "scaled"
     assert np.array_equal(law.gain, K0)
 
 
@@ -331,6 +387,11 @@ def test_bad_arguments(arm):
         _mpc(arm, solver_options={"max_iterations": 5})
     with pytest.raises(DimensionError):
         _mpc(arm).law(0.0, [1.0, 0.0])
+    for bad in (0.0, -1e-3, float("nan"), float("inf"), True, "1ms"):
+        with pytest.raises(lm.errors.ArgumentError, match="deadline"):
+            _mpc(arm, deadline=bad)
+    with pytest.raises(lm.errors.ArgumentError, match="solver must be one of"):
+        _mpc(arm, solver="scs")
 
 
 def test_status_names_cover_clarabel():

@@ -6,16 +6,32 @@ x_k = x(t_k),
     minimise α_k over X_k, Y_k, α_k  s.t.  (33b) x_k ∈ E_k,  (33c) = (26),  (33d) = (27),
 
 and applies u(t) = K_k x(t), K_k = Y_k X_k⁻¹, on [t_k, t_{k+1}). α_k bounds the
-infinite-horizon cost from x_k (38–39) for every γ in the sector. By Theorem 3 (i) the
-previous solution stays feasible at t_{k+1}; hence α_k is non-increasing and a failed,
-inaccurate or unverified solve may always fall back to the previous (K, X, α).
+infinite-horizon cost from x_k (38–39) for every γ in the sector.
 
-Speed: the SDP is built once, as conic data handed straight to Clarabel
-(:mod:`lurempc.control._conic`); a step only updates the constant vector, which depends
-affinely on x_k, and re-solves in coordinates scaled by the first solution and by
-α_{k−1} (an exact change of variables and congruence of the cones). On the robot arm a
-step takes about 2 ms, more than ten times less than building the CVXPY problem anew
-(``benchmarks/robust_mpc_step.py``).
+The online step
+---------------
+The data of (33) are built once (:mod:`lurempc.control._blocks33`, from the LMI functions
+of :mod:`lurempc.lmi`); a step only changes the constant, affine in x_k, and re-solves in
+coordinates scaled by the first solution and by α_{k−1} (an exact change of variables).
+
+* **Solvers.** From the second step of a run, a dense interior-point method in C
+  (:mod:`lurempc.control._ipm33`, compiled at first use and cached on disk), started at
+  the scaled previous certificate. Clarabel (:mod:`lurempc.control._conic`) solves the
+  first problem of a run, every problem when no C compiler exists or ``solver="clarabel"``,
+  and any problem where the IPM gives nothing acceptable. ``info["solver"]`` says which.
+* **Acceptance** (:mod:`lurempc.control._online`). Every answer, whatever the solver's
+  status, is verified (:class:`lurempc.certify.OnlineVerifier`: the margins of
+  :func:`lurempc.certify.certify`) and applied only if α_k ≤ α_{k−1}(1 + ROW_TOL).
+  Otherwise the *scaled previous certificate* (sX_{k−1}, sY_{k−1}, sα_{k−1}),
+  s = x_kᵀX_{k−1}⁻¹x_k ≤ 1, is applied: feasible for (33) by Theorem 3 (i), it keeps the
+  gain and tightens the bound to V(x_k). Only if x_k has left E_{k−1} (a plant outside the
+  sector) is the previous law kept as it was, flagged ``certified=False``. A step where
+  nothing new was accepted is a *fallback*. α_k is non-increasing.
+* **Faults.** A solver that raises (bad data, a bug, memory) or returns garbage never
+  escapes ``law()`` after the first call: the exception is recorded in
+  ``info["solver_error"]`` and the step falls back.
+* **Deadline.** With ``deadline=`` the scaled certificate is formed at once and the SDP
+  runs only within the time that remains (see :class:`RobustMPC`).
 
 Near the origin the problem degenerates: the solution scales like |x_k|² until α_k
 reaches the solver's margins (``SOLVE_MARGIN``), where K_k is no longer determined. The
@@ -26,8 +42,8 @@ remaining cost is at most α_k, so nothing that matters is lost by no longer sol
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
@@ -36,17 +52,20 @@ from numpy.typing import ArrayLike
 
 from .. import lmi
 from .._problem import check_problem
-from .._solver import INFEASIBLE_STATUSES, check_solver_options
-from .._validation import FloatArray, as_symmetric, nonnegative_scalar, positive_scalar, symmetric
-from ..certify import ROW_TOL, SOLVE_MARGIN, Certificate, certify
+from .._solver import INFEASIBLE_STATUSES, OK_STATUSES, check_solver_options
+from .._validation import FloatArray, as_symmetric, nonnegative_scalar, positive_scalar
+from ..certify import ROW_TOL, SOLVE_MARGIN, OnlineVerifier
 from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
-from ..errors import InfeasibleStateError, SolverError, VerificationError
+from ..errors import ArgumentError, InfeasibleStateError, MissingDependencyError, SolverError, VerificationError
 from ..system import LureSystem
+from ._blocks33 import build_blocks
 from ._conic import ConicSolution, Problem33
+from ._ipm33 import IPM33, load_library
+from ._online import CONVERGED_STATUSES, Applied, StepTimer, choose, now
 from .base import ControlLaw, SampleTime, as_state, check_sample_time
 
-__all__ = ["RobustMPC", "ALPHA_FLOOR_RATIO", "ALPHA_FLOOR_MIN"]
+__all__ = ["RobustMPC", "ALPHA_FLOOR_RATIO", "ALPHA_FLOOR_MIN", "SOLVERS"]
 
 ALPHA_FLOOR_RATIO = 1e-4
 """Default freeze level relative to the first cost bound: ``alpha_floor = ratio · α_0``."""
@@ -54,6 +73,32 @@ ALPHA_FLOOR_RATIO = 1e-4
 ALPHA_FLOOR_MIN = 1e3 * SOLVE_MARGIN
 """Lowest default freeze level: there the margins ε = SOLVE_MARGIN perturb the solution
 by about ε/α ≤ 1e-3 relatively; below it K_k is set by the margins, not by (33)."""
+
+SOLVERS = ("auto", "ipm", "clarabel")
+"""``solver=`` values: the compiled IPM where a C compiler exists (else Clarabel), the IPM
+(an error without a compiler), Clarabel only."""
+
+
+def _is_solver_fault(exc: BaseException) -> bool:
+    """Whether an exception raised inside a solver is a fault to survive: every ``Exception``, and
+    a Rust panic of Clarabel (PyO3's ``PanicException`` derives from BaseException), but not
+    KeyboardInterrupt, SystemExit or a cancellation."""
+    return isinstance(exc, Exception) or type(exc).__name__ == "PanicException"
+
+
+@dataclass
+class _Step:
+    """What the solvers of one step gave (the fields of ``info`` that describe them)."""
+
+    candidate: Applied | None = None
+    status: str = "skipped"
+    converged: bool = False
+    solver: str | None = None
+    iterations: int = 0
+    solver_time: float = 0.0
+    reason: str | None = None
+    errors: list[str] = field(default_factory=list)
+    verify_time: float = 0.0
 
 
 class RobustMPC:
@@ -78,23 +123,54 @@ class RobustMPC:
         Pass 0 to re-solve at every sample.
     solver_options : dict, optional
         Clarabel settings (``clarabel.DefaultSettings`` attribute names, e.g.
-        ``{"max_iter": 50}``); they override the defaults of
-        ``lurempc.control._conic.DEFAULT_SETTINGS`` (gap tolerances 1e-7, step
-        fraction 0.98, no iterative refinement; feasibility tolerance 1e-8).
+        ``{"max_iter": 50}``); they override ``lurempc.control._conic.DEFAULT_SETTINGS``
+        (gap tolerances 1e-7, step fraction 0.98, no iterative refinement).
+    deadline : float, optional
+        Budget of one ``law`` call from the second on, in seconds of wall time (see Notes).
+    solver : {"auto", "ipm", "clarabel"}
+        The online solver from the second step of a run: "auto" (default) the compiled
+        IPM where a C compiler exists, else Clarabel; "ipm" the IPM or an error;
+        "clarabel" Clarabel only. The first problem of a run is always Clarabel's.
 
     Notes
     -----
-    ``law(t, x)`` returns ``ControlLaw(gain=K_k, info=...)`` with ``info`` keys
-    ``alpha`` (α of the applied solution: the cost bound), ``status`` (solver status,
-    or ``"frozen"``), ``fallback`` (True if the previous solution was kept because
-    the solve failed, was inaccurate or failed :func:`~lurempc.certify.certify`),
-    ``frozen``, ``wall_time`` (the whole call, s), ``solver_time`` (Clarabel's, s),
-    ``iterations``, and ``level`` (x_kᵀ X_k⁻¹ x_k of the applied ellipsoid). For a
-    plant inside the sector the level is ≤ 1 (invariance); ``certified`` is False when
-    it exceeds 1 + ROW_TOL, i.e. a kept law is no longer certified at x_k (possible
-    only if the plant leaves the sector). u = K x is the paper's sign. Every newly
-    solved (X_k, K_k, α_k) has passed ``certify(..., point=x_k)`` before it is applied;
-    a fallback or a frozen step re-applies the last such solution (Theorem 3 (i)).
+    ``law(t, x)`` returns ``ControlLaw(gain=K_k, info=...)``; ``info`` holds the
+    certificate in force and how it was obtained, without copies beyond n×n:
+
+    ========================  =============================================================
+    ``alpha``, ``X``, ``P``   the applied certificate: E_k = {xᵀP x ≤ α} = {xᵀX⁻¹x ≤ 1}
+                              (read-only arrays, shared while the certificate stays)
+    ``level``, ``certified``  x_kᵀX_k⁻¹x_k, and whether it is ≤ 1 + ROW_TOL (False only if
+                              a kept law no longer holds at x_k: a plant outside the sector)
+    ``source``                "sdp" (a new solution), "scaled" (the scaled previous
+                              certificate), "previous" (the law kept as it was), "frozen"
+    ``fallback``              True when nothing new was accepted ("scaled", "previous")
+    ``fallback_reason``       None, or "deadline", "solver_error", "no_answer",
+                              "unverified", "alpha_increase", "not_better"
+    ``solver``                "ipm", "clarabel" (the last solver run) or None
+    ``status``, ``iterations``, ``solver_time``
+                              its status in CVXPY's words ("frozen", "skipped"), totals
+    ``solver_error``          None, or "<solver>: <exception type>: <message>"
+    ``frozen``, ``wall_time`` the freeze (α_k ≤ alpha_floor), the whole call (s)
+    ========================  =============================================================
+
+    Every applied (X_k, K_k, α_k) is verified at x_k before use (the scaled certificate by
+    homogeneity from the verified previous one). u = K x is the paper's sign.
+
+    **Deadline (a soft real-time bound).** With ``deadline=d`` each call after the first
+    forms the scaled certificate at once (about 60 µs of Python on the arm), then runs the
+    online solver only if an iteration fits into what remains of d after the expected
+    verification (90th percentiles of the last 32 steps): the IPM stops before an
+    iteration that would end past the limit, Clarabel gets the remaining time as its
+    ``time_limit``. The better verified candidate is applied. *Guaranteed*, whatever the
+    timing: a certified law at every sample while the plant stays in the sector, and α_k
+    non-increasing. *Not guaranteed*: the wall time itself. Python on a time-shared OS can
+    be preempted or paused (garbage collection, other processes) at any point, so a call
+    may exceed d; the first call of a run (a full Clarabel solve, the preconditioning and,
+    with a deadline, one timed IPM solve to seed the estimates) and the first use on a
+    machine (compiling the IPM) are not bounded at all. With a budget too small for one
+    iteration the controller applies the scaled certificate at every step: the first
+    gain with a shrinking bound.
 
     Raises
     ------
@@ -103,10 +179,13 @@ class RobustMPC:
         outside every ellipsoid that (33c)–(33d) admit (an ``OutsideRegionError`` and an
         ``InfeasibleError``, as for :class:`~lurempc.QIHNMPC`).
     SolverError, VerificationError
-        From the first ``law`` call of a run if the solver fails or its answer fails
-        verification (later failures fall back instead).
-    ValueError
-        For a missing or invalid ``sample_time``, Q not ⪰ 0, R not ≻ 0, τ ≤ 0.
+        From the first ``law`` call of a run if the solver fails (the exception it raised
+        is chained) or its answer fails verification; later failures fall back instead.
+    ArgumentError
+        For a missing or invalid ``sample_time``, Q not ⪰ 0, R not ≻ 0, τ ≤ 0,
+        ``deadline`` ≤ 0, an unknown ``solver``.
+    MissingDependencyError
+        For ``solver="ipm"`` without a working C compiler.
 
     See Also
     --------
@@ -119,8 +198,8 @@ class RobustMPC:
     >>> arm = lm.examples.flexible_link_arm()
     >>> mpc = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, sample_time=0.125)
     >>> law = mpc.law(0.0, arm.x0)
-    >>> round(law.info["alpha"], 3), law.info["fallback"]
-    (2.433, False)
+    >>> round(law.info["alpha"], 3), law.info["fallback"], law.info["solver"]
+    (2.433, False, 'clarabel')
     """
 
     def __init__(
@@ -134,6 +213,8 @@ class RobustMPC:
         sample_time: float | Sequence[float],
         alpha_floor: float | None = None,
         solver_options: dict[str, Any] | None = None,
+        deadline: float | None = None,
+        solver: str = "auto",
     ) -> None:
         rows = check_problem(system, constraints, what="RobustMPC")
         self.system, self.constraints = system, constraints
@@ -143,31 +224,55 @@ class RobustMPC:
         self.tau = positive_scalar("tau", tau)
         self._sample_time = check_sample_time(sample_time, required=True)
         self.alpha_floor = None if alpha_floor is None else nonnegative_scalar("alpha_floor", alpha_floor)
+        self.deadline = None if deadline is None else positive_scalar("deadline", deadline)
+        if solver not in SOLVERS:
+            raise ArgumentError(f"RobustMPC: solver must be one of {', '.join(map(repr, SOLVERS))}, got {solver!r}")
         self._Qh, self._Rh = lmi.symmetric_sqrt(self.Q), lmi.symmetric_sqrt(self.R)
-        self._problem = Problem33(
-            system, rows, tau=self.tau, Q_half=self._Qh, R_half=self._Rh, settings=check_solver_options(solver_options)
+        blocks = build_blocks(system, rows, tau=self.tau, Q_half=self._Qh, R_half=self._Rh)
+        options = check_solver_options(solver_options)
+        self._clarabel = Problem33(
+            system, rows, tau=self.tau, Q_half=self._Qh, R_half=self._Rh, settings=options, blocks=blocks
         )
+        self._ipm, self.backend_note = self._make_ipm(blocks, solver)
+        self._verifier = OnlineVerifier(system, constraints, self.tau, Q_half=self._Qh, R_half=self._Rh)
         self.reset()
+
+    @staticmethod
+    def _make_ipm(blocks: Any, solver: str) -> tuple[IPM33 | None, str]:
+        if solver == "clarabel":
+            return None, "Clarabel (solver='clarabel')"
+        lib, note = load_library()
+        ipm = None
+        if lib is not None:
+            try:
+                ipm = IPM33(blocks, lib)
+            except ValueError as exc:
+                note = str(exc)
+        if ipm is None and solver == "ipm":
+            raise MissingDependencyError(f"RobustMPC: solver='ipm' is not available: {note}; use solver='auto'")
+        return ipm, note if ipm is not None else f"Clarabel ({note})"
 
     # -- Controller protocol ----------------------------------------------------------
     @property
     def sample_time(self) -> SampleTime:
         return self._sample_time
 
+    @property
+    def backend(self) -> str:
+        """The online solver from the second step on: "ipm" or "clarabel" (``backend_note`` says why)."""
+        return "clarabel" if self._ipm is None else "ipm"
+
     def reset(self) -> None:
-        """Forget the previous solution, the freeze and the scaling of the last run."""
-        self._K: FloatArray | None = None
-        self._X: FloatArray | None = None
-        self._Xinv: FloatArray | None = None
-        self._alpha: float | None = None
+        """Forget the certificate in force, the freeze, the scaling and the timings of the last run."""
+        self._applied: Applied | None = None
         self._ellipsoid: Ellipsoid | None = None
         self._floor: float | None = self.alpha_floor
         self._frozen = False
-        self._scaled = False
-        self._problem.set_preconditioner(np.eye(self.system.n))
+        self._timer = StepTimer()
+        self._clarabel.set_preconditioner(np.eye(self.system.n))
 
     def law(self, t: float, x: ArrayLike) -> ControlLaw:
-        """Solve (33) at x_k = x and return u = K_k x (or keep the previous law).
+        """Solve (33) at x_k = x and return u = K_k x (see the class notes for ``info``).
 
         Parameters
         ----------
@@ -176,107 +281,138 @@ class RobustMPC:
         x : array_like, shape (n,)
             The measured state x(t_k).
         """
-        t0 = time.perf_counter()
+        t0 = now()
         xk = as_state("x", x, self.system.n)
-        if self._frozen and self._level(xk) <= 1.0 + ROW_TOL:
-            return self._issue(xk, t0, status="frozen", fallback=False, solver_time=0.0, iterations=0)
+        prev = self._applied
+        if prev is None:
+            return self._first(xk, t0)
+        level = prev.level(xk)
+        if self._frozen and level <= 1.0 + ROW_TOL:
+            return self._issue(xk, t0, _Step(status="frozen"), "frozen")
         self._frozen = False
-        try:
-            scale = self._alpha if self._scaled and self._alpha is not None else 1.0
-            sol = self._problem.solve(xk, scale=scale)
-        except (RuntimeError, ValueError, FloatingPointError, np.linalg.LinAlgError):
-            sol = ConicSolution("solver_error", None, None, None, 0.0, 0)
-        cert = self._check(sol, xk)
-        first = self._K is None
-        # An inaccurate solution is kept only when there is nothing to fall back to.
-        if cert is None or not cert.ok or (sol.status != "optimal" and not first):
-            if first:
-                self._raise_first(sol, cert, xk)
-            return self._issue(
-                xk, t0, status=sol.status, fallback=True, solver_time=sol.solver_time, iterations=sol.iterations
-            )
-        self._accept(sol)
-        return self._issue(
-            xk, t0, status=sol.status, fallback=False, solver_time=sol.solver_time, iterations=sol.iterations
-        )
+        scaled = prev.scaled(level)
+        step = self._solve(xk, prev, scaled, t0)
+        t_post = now()
+        best, source, reason = choose(prev, scaled, step.candidate, step.converged)
+        step.reason = reason or step.reason
+        if best is not None:
+            self._apply(best)
+        law = self._issue(xk, t0, step, source)
+        self._timer.add_post(now() - t_post + step.verify_time)
+        return law
 
     # -- state of the controller ------------------------------------------------------
     @property
     def ellipsoid(self) -> Ellipsoid | None:
-        """E_k = {x : xᵀ P_k x ≤ α_k} of the applied solution (None before the first law)."""
-        if self._ellipsoid is None and self._Xinv is not None and self._alpha is not None:
-            self._ellipsoid = Ellipsoid(self._alpha * self._Xinv, self._alpha)
+        """E_k = {x : xᵀ P_k x ≤ α_k} of the applied certificate (None before the first law)."""
+        if self._ellipsoid is None and self._applied is not None:
+            self._ellipsoid = Ellipsoid(self._applied.P, self._applied.alpha)
         return self._ellipsoid
 
     @property
     def gain(self) -> FloatArray | None:
-        """K_k of the applied solution (None before the first law)."""
-        return None if self._K is None else self._K.copy()
+        """K_k of the applied certificate (None before the first law)."""
+        return None if self._applied is None else self._applied.K.copy()
 
     @property
     def frozen(self) -> bool:
         """Whether the law is frozen (α_k ≤ alpha_floor)."""
         return self._frozen
 
-    # -- internals --------------------------------------------------------------------
-    def _check(self, sol: ConicSolution, xk: FloatArray) -> Certificate | None:
-        if sol.X is None or sol.K is None or sol.alpha is None:
+    # -- the solvers ------------------------------------------------------------------
+    def _solve(self, xk: FloatArray, prev: Applied, scaled: Applied | None, t0: float) -> _Step:
+        """Run the online solvers in turn until one gives an acceptable answer (see the module notes)."""
+        step = _Step()
+        solvers = ["ipm", "clarabel"] if self._ipm is not None else ["clarabel"]
+        if self.deadline is not None:
+            solvers = solvers[:1]  # no time for a second solver
+        for name in solvers:
+            limit = self._time_left(name, t0)
+            if limit is not None and limit <= 0.0:
+                step.reason = "deadline"
+                break
+            self._run(name, xk, prev, scaled, limit, step)
+            if step.candidate is not None and choose(prev, scaled, step.candidate, step.converged)[1] == "sdp":
+                break
+        return step
+
+    def _time_left(self, name: str, t0: float) -> float | None:
+        """The solver's time limit under the deadline (≤ 0: not one iteration fits), or None."""
+        if self.deadline is None:
             return None
+        left = self.deadline - (now() - t0) - self._timer.post()
+        it = self._timer.iteration(name)
+        if left < it:
+            return 0.0
+        return left if name == "ipm" else left - it  # Clarabel checks its limit after an iteration
+
+    def _run(
+        self, name: str, xk: FloatArray, prev: Applied, scaled: Applied | None, limit: float | None, step: _Step
+    ) -> None:
+        """One solver's answer, verified, recorded in ``step`` (exceptions included)."""
+        step.solver = name
         try:
-            return certify(
-                self.system,
-                self.constraints,
-                sol.X,
-                sol.K,
-                sol.alpha,
-                self.tau,
-                Q_half=self._Qh,
-                R_half=self._Rh,
-                point=xk,
-            )
-        except (np.linalg.LinAlgError, ValueError):  # singular X, non-finite K
-            return None
+            if name == "ipm" and self._ipm is not None:
+                start = (scaled or prev).start()
+                sol = self._ipm.solve(
+                    xk, scale=prev.alpha, start=start, time_limit=limit, iter_time=self._timer.iteration("ipm")
+                )
+            else:
+                sol = self._clarabel.solve(xk, scale=prev.alpha, time_limit=limit)
+        except BaseException as exc:
+            if not _is_solver_fault(exc):
+                raise
+            step.status, step.reason = "solver_error", "solver_error"
+            step.errors.append(f"{name}: {type(exc).__name__}: {exc}")
+            return
+        self._timer.add_solve(name, sol.solver_time, sol.iterations)
+        step.status, step.converged = sol.status, sol.status in CONVERGED_STATUSES
+        step.iterations += sol.iterations
+        step.solver_time += sol.solver_time
+        t1 = now()
+        step.candidate, step.reason = self._verify(sol, xk, step)
+        step.verify_time = now() - t1
 
-    def _accept(self, sol: ConicSolution) -> None:
-        if sol.X is None or sol.K is None or sol.alpha is None:  # pragma: no cover - checked by _check
-            raise SolverError("RobustMPC: internal: accepting an empty solution", status=sol.status)
-        X, K, alpha = sol.X, sol.K, float(sol.alpha)
-        self._X, self._K, self._alpha = X, K, alpha
-        Xinv = np.linalg.inv(X)
-        self._Xinv = symmetric(Xinv)
-        self._ellipsoid = None  # built when asked for
-        if not self._scaled:
-            # Exact rescaling of the problem by the first solution (see _conic).
-            try:
-                self._problem.set_preconditioner(np.asarray(np.linalg.cholesky(X / alpha), dtype=float))
-            except np.linalg.LinAlgError:  # pragma: no cover - X is verified positive definite
-                pass
-            self._scaled = True
-        if self._floor is None:
-            self._floor = max(ALPHA_FLOOR_RATIO * alpha, ALPHA_FLOOR_MIN)
-        self._frozen = alpha <= self._floor
+    def _verify(self, sol: ConicSolution, xk: FloatArray, step: _Step) -> tuple[Applied | None, str | None]:
+        """The solver's answer as a verified certificate at x_k, or (None, why not)."""
+        if sol.X is None or sol.Y is None or sol.alpha is None:
+            return None, "no_answer"
+        try:
+            res = self._verifier.certify_solution(sol.X, sol.Y, sol.alpha, xk)
+        except Exception as exc:  # e.g. LAPACK failing on absurd numbers: not a certificate
+            step.errors.append(f"verification: {type(exc).__name__}: {exc}")
+            return None, "unverified"
+        if res is None or not res[1].ok:
+            return None, "unverified"
+        K, cert, Xinv = res
+        return Applied.make(0.5 * (sol.X + sol.X.T), K, sol.alpha, Xinv, cert), None
 
-    def _level(self, xk: FloatArray) -> float:
-        return float(xk @ self._Xinv @ xk)  # type: ignore[operator]
+    # -- the first problem of a run ---------------------------------------------------
+    def _first(self, xk: FloatArray, t0: float) -> ControlLaw:
+        try:
+            sol = self._clarabel.solve(xk, scale=1.0)
+        except BaseException as exc:
+            if not _is_solver_fault(exc):
+                raise
+            raise SolverError(
+                f"RobustMPC: Clarabel failed on the first problem at x = {np.array2string(xk, precision=4)} "
+                f"({type(exc).__name__}: {exc}) and there is no previous solution to keep.",
+                status="solver_error",
+            ) from exc
+        cand = self._first_certificate(sol, xk)
+        T = np.asarray(np.linalg.cholesky(cand.X / cand.alpha), dtype=float)  # cand.X is verified ≻ 0
+        self._clarabel.set_preconditioner(T)
+        self._timer.add_solve("clarabel", sol.solver_time, sol.iterations)
+        self._apply(cand)
+        if self._ipm is not None:
+            self._ipm.set_preconditioner(T)
+            if self.deadline is not None:
+                self._calibrate(xk, cand)
+        step = _Step(cand, sol.status, True, "clarabel", sol.iterations, sol.solver_time)
+        return self._issue(xk, t0, step, "sdp")
 
-    def _issue(
-        self, xk: FloatArray, t0: float, *, status: str, fallback: bool, solver_time: float, iterations: int
-    ) -> ControlLaw:
-        level = self._level(xk)
-        info = {
-            "alpha": self._alpha,
-            "status": status,
-            "fallback": fallback,
-            "frozen": self._frozen,
-            "solver_time": solver_time,
-            "iterations": iterations,
-            "level": level,
-            "certified": bool(level <= 1.0 + ROW_TOL),
-            "wall_time": time.perf_counter() - t0,
-        }
-        return ControlLaw(gain=self._K, info=MappingProxyType(info))
-
-    def _raise_first(self, sol: ConicSolution, cert: Certificate | None, xk: FloatArray) -> None:
+    def _first_certificate(self, sol: ConicSolution, xk: FloatArray) -> Applied:
+        """The verified first solution, or the error that says why there is none."""
         where = np.array2string(xk, precision=4)
         if sol.status in INFEASIBLE_STATUSES:
             raise InfeasibleStateError(
@@ -285,17 +421,69 @@ class RobustMPC:
                 "try another tau, or relax the constraints.",
                 status=sol.status,
             )
-        if cert is not None and not cert.ok:
-            raise VerificationError(
-                f"RobustMPC: the first solution at x = {where} fails verification "
-                f"({', '.join(cert.failures())}) and there is no previous solution to keep.",
-                margins={k: v for k, v in cert.as_dict().items() if v is not None},
+        if sol.status not in OK_STATUSES or sol.X is None or sol.Y is None or sol.alpha is None:
+            raise SolverError(
+                f"RobustMPC: Clarabel returned status {sol.status!r} at x = {where} and there is no "
+                "previous solution to keep; pass solver_options (e.g. a larger max_iter).",
+                status=sol.status,
             )
-        raise SolverError(
-            f"RobustMPC: Clarabel returned status {sol.status!r} at x = {where} and there is no "
-            "previous solution to keep; pass solver_options (e.g. a larger max_iter).",
-            status=sol.status,
-        )
+        try:
+            res = self._verifier.certify_solution(sol.X, sol.Y, sol.alpha, xk)
+        except Exception:  # e.g. LAPACK failing on absurd numbers: not a certificate
+            res = None
+        if res is None or not res[1].ok:
+            margins = {} if res is None else {k: v for k, v in res[1].as_dict().items() if v is not None}
+            failed = "X is not positive definite" if res is None else ", ".join(res[1].failures())
+            raise VerificationError(
+                f"RobustMPC: the first solution at x = {where} fails verification ({failed}) and there "
+                "is no previous solution to keep.",
+                margins=margins,
+            )
+        K, cert, Xinv = res
+        return Applied.make(0.5 * (sol.X + sol.X.T), K, sol.alpha, Xinv, cert)
+
+    def _calibrate(self, xk: FloatArray, cand: Applied) -> None:
+        """Seed the deadline's estimates: one warm IPM solve, its verification and an issue at x_0."""
+        step = _Step()
+        self._run("ipm", xk, cand, None, None, step)
+        t1 = now()
+        self._issue(xk, t1, step, "sdp")
+        self._timer.add_post(now() - t1 + step.verify_time)
+
+    # -- applying and issuing ---------------------------------------------------------
+    def _apply(self, cert: Applied) -> None:
+        self._applied = cert
+        self._ellipsoid = None  # built when asked for
+        if self._floor is None:
+            self._floor = max(ALPHA_FLOOR_RATIO * cert.alpha, ALPHA_FLOOR_MIN)
+        self._frozen = cert.alpha <= self._floor
+
+    def _issue(self, xk: FloatArray, t0: float, step: _Step, source: str) -> ControlLaw:
+        a = self._applied
+        if a is None:  # pragma: no cover - the first law raises instead
+            raise SolverError("RobustMPC: internal: no certificate to issue", status=step.status)
+        level = a.level(xk)
+        info = {
+            "alpha": a.alpha,
+            "X": a.X,
+            "P": a.P,
+            "level": level,
+            "certified": bool(level <= 1.0 + ROW_TOL),
+            "source": source,
+            "fallback": source in ("scaled", "previous"),
+            "fallback_reason": step.reason if source in ("scaled", "previous") else None,
+            "solver": step.solver,
+            "status": step.status,
+            "iterations": step.iterations,
+            "solver_time": step.solver_time,
+            "solver_error": "; ".join(step.errors) or None,
+            "frozen": self._frozen,
+            "wall_time": now() - t0,
+        }
+        return ControlLaw(gain=a.K, info=MappingProxyType(info))
 
     def __repr__(self) -> str:
-        return f"RobustMPC(n={self.system.n}, m={self.system.m}, tau={self.tau:g}, sample_time={self._sample_time!r})"
+        return (
+            f"RobustMPC(n={self.system.n}, m={self.system.m}, tau={self.tau:g}, sample_time={self._sample_time!r}, "
+            f"backend={self.backend!r})"
+        )

@@ -1,0 +1,289 @@
+r"""The online solver of (33): a dense primal-dual interior-point method in C (internal).
+
+``_ipm33.c`` (shipped with the package, C99 and libm only) solves
+``min cᵀẑ s.t. F̂_b(ẑ) ⪰ 0`` for the dense blocks of :mod:`._blocks33` in the
+preconditioned coordinates described there (infeasible start, HKM direction, Mehrotra
+predictor-corrector; see the comment at the top of the C file). It is compiled with the
+system's C compiler at first use and kept in the disk cache of :mod:`lurempc._cache`,
+under a key made of the source, the compiler and its version, and the flags, so a changed
+source or compiler is never served stale; a corrupted entry is rebuilt. Without a compiler
+(or if the build fails) :func:`load_library` returns None with the reason and the caller
+keeps the Clarabel path (:mod:`._conic`).
+
+Started at the scaled previous certificate (a feasible point of (33), see
+:mod:`lurempc.control.robust_mpc`) it needs about 9 iterations on the robot arm, against
+12–16 for Clarabel, each several times cheaper (dense kernels for blocks of size ≤ 10, no
+cone bookkeeping). Its answers are verified like Clarabel's: the solver is never trusted.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+from .._cache import c_compiler, cache_key, cached_entry, compile_shared_library
+from .._logging import LOGGER
+from .._validation import FloatArray
+from ._blocks33 import Blocks33, precondition, sigma_exponents, smat, svec
+from ._conic import ConicSolution
+
+__all__ = ["IPM33", "IPMSettings", "load_library", "IPM_STATUS", "DEFAULT_IPM_SETTINGS"]
+
+SOURCE = Path(__file__).with_name("_ipm33.c")
+LIBRARY = "ipm33.so"
+CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L")
+"""-O2: -O3 does not vectorise the k ≤ 10 loops further (measured no faster)."""
+
+IPM_STATUS = {
+    0: ("optimal", "solved"),
+    1: ("user_limit", "max_iter"),
+    2: ("user_limit", "time_limit"),
+    3: ("solver_error", "numerical_error"),
+    4: ("infeasible_inaccurate", "diverging"),
+}
+"""The C status codes in CVXPY's words (as for Clarabel), with the IPM's own name."""
+
+DEFAULT_IPM_SETTINGS = {
+    "max_iter": 40,
+    "tol_gap": 1e-7,
+    "tol_pfeas": 1e-12,
+    "tol_dfeas": 1e-7,
+    "step_frac": 0.95,
+    "init_scale": 1.0,
+}
+"""Tolerances of the IPM.
+
+* Gap 1e-7 relative, as Clarabel's on this path: α_k agrees with Clarabel's to ≤ 4e-8
+  relatively along the arm's closed loop (warm), and to ≤ 6.4e-7 from a cold start at
+  200 states of the Theorem 2 region.
+* Primal feasibility 1e-12: every iterate after the first full step satisfies F̂(ẑ) = S ≻ 0
+  exactly; the returned point is then feasible for the ε-tightened (33) whatever the status.
+* Step fraction 0.95 (0.98 saves ~5 % of the iterations, not validated at scale).
+* max_iter 40: the campaigns needed at most 14 (warm) and 26 (cold, T = I)."""
+
+
+class IPMSettings(ctypes.Structure):
+    """``ipm_settings`` of the C file (same fields, same order)."""
+
+    _fields_ = [
+        ("max_iter", ctypes.c_int),
+        ("tol_gap", ctypes.c_double),
+        ("tol_pfeas", ctypes.c_double),
+        ("tol_dfeas", ctypes.c_double),
+        ("step_frac", ctypes.c_double),
+        ("time_limit", ctypes.c_double),
+        ("init_scale", ctypes.c_double),
+        ("use_start", ctypes.c_int),
+        ("iter_time", ctypes.c_double),
+    ]
+
+
+class IPMInfo(ctypes.Structure):
+    """``ipm_info`` of the C file."""
+
+    _fields_ = [
+        ("status", ctypes.c_int),
+        ("iterations", ctypes.c_int),
+        ("feasible_since", ctypes.c_int),
+        ("pobj", ctypes.c_double),
+        ("dobj", ctypes.c_double),
+        ("gap", ctypes.c_double),
+        ("pinf", ctypes.c_double),
+        ("dinf", ctypes.c_double),
+        ("mu", ctypes.c_double),
+        ("best_feasible_obj", ctypes.c_double),
+        ("elapsed", ctypes.c_double),
+    ]
+
+
+@cache
+def _compiler_identity(cc: str) -> str:
+    """The first line of ``cc --version`` (part of the cache key), or "" if it cannot run."""
+    try:
+        done = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return (done.stdout or done.stderr).strip().splitlines()[0] if (done.stdout or done.stderr).strip() else ""
+
+
+_LOADED: dict[str, ctypes.CDLL] = {}
+
+
+def load_library() -> tuple[ctypes.CDLL | None, str]:
+    """The compiled IPM (built into the cache at first use) and a note; (None, reason) without one."""
+    cc = c_compiler()
+    if cc is None:
+        return None, "no C compiler found (gcc, clang, cc or $CC)"
+    try:
+        source = SOURCE.read_bytes()
+    except OSError as exc:  # pragma: no cover - the source is package data
+        return None, f"the IPM source is missing: {exc}"
+    key = cache_key("ipm33", source, cc, _compiler_identity(cc), " ".join(CFLAGS), sys.platform, platform.machine())
+    if key not in _LOADED:
+        try:
+            entry = cached_entry("ipm33", key, [LIBRARY], lambda folder: _build(folder, cc))
+            lib = ctypes.CDLL(str(entry / LIBRARY))
+        except (OSError, RuntimeError) as exc:
+            LOGGER.warning("the compiled IPM is not available, Clarabel solves (33) instead: %s", exc)
+            return None, f"the IPM could not be compiled or loaded: {exc}"
+        _declare(lib)
+        _LOADED[key] = lib
+    return _LOADED[key], f"compiled IPM ({Path(cc).name})"
+
+
+def _build(folder: Path, cc: str) -> None:
+    compile_shared_library(SOURCE, folder / LIBRARY, flags=list(CFLAGS), compiler=cc)
+
+
+def _declare(lib: ctypes.CDLL) -> None:
+    dp = ctypes.POINTER(ctypes.c_double)
+    ip = ctypes.POINTER(ctypes.c_int)
+    lib.ipm_solve.argtypes = [
+        ctypes.c_int, ip, ctypes.c_int, dp, dp, ctypes.POINTER(ctypes.c_ubyte), dp, dp,
+        ctypes.POINTER(IPMSettings), ctypes.POINTER(IPMInfo),
+    ]  # fmt: skip
+    lib.ipm_solve.restype = ctypes.c_int
+    lib.ipm_limits.argtypes = [ip, ip]
+    lib.ipm_limits.restype = None
+
+
+def limits(lib: ctypes.CDLL) -> tuple[int, int]:
+    """(largest block size, most blocks) the compiled IPM accepts."""
+    kmax, bmax = ctypes.c_int(), ctypes.c_int()
+    lib.ipm_limits(ctypes.byref(kmax), ctypes.byref(bmax))
+    return int(kmax.value), int(bmax.value)
+
+
+def _ptr(a: np.ndarray, kind: type) -> object:
+    return a.ctypes.data_as(ctypes.POINTER(kind))
+
+
+@dataclass(frozen=True, eq=False)
+class _Flat:
+    """The data of one preconditioner, flattened block after block as the C code reads them."""
+
+    G: FloatArray  # linear part before σ-weights, block-major: for each block N matrices k×k
+    e_lin: np.ndarray  # σ-exponent index (0, 1, 2) of every entry of G
+    h0: FloatArray  # constant at x = 0 before σ-weights (Σk²,)
+    Hx: FloatArray  # (Σk², n)
+    e_const: np.ndarray  # σ-exponent index of every constant entry
+    nz: np.ndarray  # nz[b*N + j] = 1 iff the block-b matrix of ẑ_j is nonzero
+    to_hat: FloatArray  # ẑ σ = to_hat @ [vec X, vec Y, α]
+    from_hat: FloatArray  # [vec X, vec Y, α] = σ from_hat @ ẑ
+
+
+def _flatten(blocks: Blocks33, T: FloatArray) -> _Flat:
+    sc = precondition(blocks, T)
+    N, n, m = blocks.n_vars, blocks.n, blocks.m
+    expo = [
+        sigma_exponents(k, lead).astype(np.intp).ravel() for k, lead in zip(blocks.sizes, blocks.leads, strict=True)
+    ]
+    G = np.concatenate([g.reshape(N, -1).ravel() for g in sc.G])
+    e_lin = np.concatenate([np.tile(e, N) for e in expo])
+    nz = np.concatenate([(np.abs(g.reshape(N, -1)).max(axis=1) > 0).astype(np.ubyte) for g in sc.G])
+    h0 = np.concatenate([h.ravel() for h in sc.H0])
+    Hx = np.ascontiguousarray(np.concatenate([h.reshape(n, -1) for h in sc.Hx], axis=1).T)
+    d = n * (n + 1) // 2
+    vec_of_svec = np.stack([smat(e, n).ravel() for e in np.eye(d)], axis=1)  # vec X = S svec X
+    svec_of_vec = np.stack([svec(0.5 * (E + E.T)) for E in np.eye(n * n).reshape(-1, n, n)], axis=1)
+    pack = np.zeros((N, n * n + m * n + 1))
+    pack[:d, : n * n] = svec_of_vec
+    pack[d:, n * n :] = np.eye(m * n + 1)
+    unpack = np.zeros((n * n + m * n + 1, N))
+    unpack[: n * n, :d] = vec_of_svec
+    unpack[n * n :, d:] = np.eye(m * n + 1)
+    return _Flat(G, e_lin, h0, Hx, np.concatenate(expo), nz, sc.L_inv @ pack, unpack @ sc.L)
+
+
+class IPM33:
+    """(33) for the compiled IPM: ``set_preconditioner(T)`` once, then ``solve(x, scale=σ, start=...)``.
+
+    Parameters
+    ----------
+    blocks : Blocks33
+    lib : ctypes.CDLL
+        From :func:`load_library`.
+    settings : dict, optional
+        Fields of :class:`IPMSettings` overriding :data:`DEFAULT_IPM_SETTINGS`.
+
+    Raises
+    ------
+    ValueError
+        If a block is larger, or there are more blocks, than the compiled code accepts.
+    """
+
+    def __init__(self, blocks: Blocks33, lib: ctypes.CDLL, settings: dict[str, float] | None = None) -> None:
+        kmax, bmax = limits(lib)
+        if max(blocks.sizes) > kmax or len(blocks.sizes) > bmax:
+            raise ValueError(f"(33) has blocks up to {max(blocks.sizes)} and {len(blocks.sizes)} blocks; the IPM "
+                             f"accepts at most {kmax} and {bmax}")  # fmt: skip
+        self.blocks, self._lib = blocks, lib
+        self.settings = IPMSettings(time_limit=0.0, use_start=0, iter_time=0.0, **DEFAULT_IPM_SETTINGS)
+        for name, value in (settings or {}).items():
+            setattr(self.settings, name, value)
+        self._info = IPMInfo()
+        self._sizes = np.asarray(blocks.sizes, dtype=np.intc)
+        self._z = np.zeros(blocks.n_vars)
+        self._c = np.zeros(blocks.n_vars)
+        self._c[-1] = 1.0  # α = σ α̂
+        self.set_preconditioner(np.eye(blocks.n))
+
+    def set_preconditioner(self, T: FloatArray) -> None:
+        """Fix the coordinates X = σ T X̂ Tᵀ, Y = σ Ŷ Tᵀ, α = σ α̂ (see :mod:`._blocks33`)."""
+        self._flat = _flatten(self.blocks, T)
+        self._F = np.empty_like(self._flat.G)
+        self._F0 = np.empty_like(self._flat.h0)
+        self._sigma: float | None = None
+
+    def _set_sigma(self, sigma: float) -> None:
+        if self._sigma != sigma:
+            r = np.sqrt(sigma)
+            np.multiply(self._flat.G, np.array([1.0, r, sigma])[self._flat.e_lin], out=self._F)
+            self._w_const = np.array([1.0 / sigma, 1.0 / r, 1.0])[self._flat.e_const]
+            self._sigma = sigma
+
+    def solve(
+        self,
+        x: FloatArray,
+        *,
+        scale: float,
+        start: tuple[FloatArray, FloatArray, float] | None = None,
+        time_limit: float | None = None,
+        iter_time: float = 0.0,
+    ) -> ConicSolution:
+        """Solve (33) at x with σ = ``scale``, from ``start`` = (X, Y, α) if given (else cold).
+
+        ``time_limit`` (s, from the call): the IPM stops before an iteration that would end
+        past it; ``iter_time`` estimates one iteration before the first is measured.
+        """
+        fl, st = self._flat, self.settings
+        self._set_sigma(scale)
+        np.multiply(fl.h0 + fl.Hx @ x, self._w_const, out=self._F0)
+        st.use_start = int(start is not None)
+        if start is not None:
+            X0, Y0, a0 = start
+            self._z[:] = fl.to_hat @ np.concatenate((X0.ravel(), Y0.ravel(), (a0,))) / scale
+        st.time_limit = 0.0 if time_limit is None else max(float(time_limit), 1e-12)
+        st.iter_time = float(iter_time)
+        t0 = time.perf_counter()
+        self._lib.ipm_solve(
+            len(self._sizes), _ptr(self._sizes, ctypes.c_int), len(self._z), _ptr(self._F0, ctypes.c_double),
+            _ptr(self._F, ctypes.c_double), _ptr(fl.nz, ctypes.c_ubyte), _ptr(self._c, ctypes.c_double),
+            _ptr(self._z, ctypes.c_double), ctypes.byref(st), ctypes.byref(self._info),
+        )  # fmt: skip
+        elapsed = time.perf_counter() - t0
+        status, detail = IPM_STATUS.get(self._info.status, ("solver_error", "unknown"))
+        v = scale * (fl.from_hat @ self._z)
+        n, m = self.blocks.n, self.blocks.m
+        if not np.all(np.isfinite(v)):
+            return ConicSolution("solver_error", None, None, None, elapsed, int(self._info.iterations), detail)
+        X, Y = v[: n * n].reshape(n, n), v[n * n : -1].reshape(m, n)
+        return ConicSolution(status, X, Y, float(v[-1]), elapsed, int(self._info.iterations), detail)

@@ -1,0 +1,149 @@
+r"""The certificate in force and the acceptance rule of the online step of Theorem 3 (internal).
+
+At t_k let (X, K, α) be the certificate applied from t_{k−1}, verified, and
+s = x_kᵀX⁻¹x_k the level of the measured state. Two candidates compete:
+
+* the **scaled previous certificate** (sX, sKX, sα), for 0 < s ≤ 1: feasible for (33) at
+  x_k: (33b) holds with equality, every row value is multiplied by s ≤ 1, and (26) is
+  homogeneous of degree one in (X, Y, α) (Theorem 3 (i)). Its margins follow from the
+  stored ones exactly (:func:`lurempc.certify.scaled_certificate`). It keeps the gain K
+  and tightens the bound to V(x_k) = sα, so it is available at once, without a solve;
+* the **new solution** of (33), verified by :class:`lurempc.certify.OnlineVerifier`
+  whatever the solver's status.
+
+:func:`choose` applies the new solution if it is verified and does not raise the cost
+bound, α_new ≤ α_{k−1}(1 + ROW_TOL), and either the solver converged (Clarabel's Solved
+or AlmostSolved, the IPM's solved: the paper's K_k) or its α is at most sα (an iteration-
+or time-limited answer is only taken when it is better). Otherwise the scaled certificate
+is applied, and if there is none (s > 1: x_k left E_{k−1}, possible only for a plant
+outside the sector) the previous law is kept. Hence α_k ≤ α_{k−1}(1 + ROW_TOL) at every
+step with x_k ∈ E_{k−1}.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._solver import OK_STATUSES
+from .._validation import FloatArray
+from ..certify import ROW_TOL, Certificate, scaled_certificate
+
+__all__ = ["Applied", "choose", "StepTimer", "TIMING_WINDOW", "CONVERGED_STATUSES"]
+
+CONVERGED_STATUSES = OK_STATUSES
+"""Statuses of a solve that ran to (reduced) tolerance, in CVXPY's words: "optimal" (Clarabel's
+Solved, the IPM's solved) and "optimal_inaccurate" (Clarabel's AlmostSolved). Near the freeze
+floor the margins ε make the optimum of (33) slightly exceed sα (the scaled certificate is
+feasible for (33) but not for its ε-tightening), so a converged answer is applied even then."""
+
+TIMING_WINDOW = 32
+"""Steps over which the deadline mode keeps its timing estimates (90th percentiles: a maximum
+would be set by the machine's preemption spikes)."""
+
+
+def _read_only(a: FloatArray) -> FloatArray:
+    a = np.asarray(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Applied:
+    """A verified certificate (X, K, α) of (33) with X⁻¹ and P = α X⁻¹ (arrays read-only).
+
+    Build it with :meth:`make`; ``certificate`` holds its verified margins.
+    """
+
+    X: FloatArray
+    K: FloatArray
+    alpha: float
+    X_inv: FloatArray
+    P: FloatArray
+    certificate: Certificate
+
+    @classmethod
+    def make(cls, X: FloatArray, K: FloatArray, alpha: float, X_inv: FloatArray, cert: Certificate) -> Applied:
+        alpha = float(alpha)
+        return cls(_read_only(X), _read_only(K), alpha, _read_only(X_inv), _read_only(alpha * X_inv), cert)
+
+    def level(self, x: FloatArray) -> float:
+        """x_kᵀ X⁻¹ x_k (≤ 1 on the ellipsoid)."""
+        return float(x @ self.X_inv @ x)
+
+    def scaled(self, s: float) -> Applied | None:
+        """(sX, K, sα) if 0 < s ≤ 1 + ROW_TOL and its margins (by homogeneity) pass, else None."""
+        if not (0.0 < s <= 1.0 + ROW_TOL):
+            return None
+        cert = scaled_certificate(self.certificate, s)
+        if not cert.ok:
+            return None
+        return Applied.make(s * self.X, self.K, s * self.alpha, self.X_inv / s, cert)
+
+    def start(self) -> tuple[FloatArray, FloatArray, float]:
+        """(X, Y, α) with Y = K X: a starting point for the interior-point method."""
+        return self.X, self.K @ self.X, self.alpha
+
+
+def choose(
+    prev: Applied, scaled: Applied | None, new: Applied | None, converged: bool
+) -> tuple[Applied | None, str, str | None]:
+    """The certificate to apply at t_k (see the module notes).
+
+    Returns
+    -------
+    (certificate or None, source, reason)
+        source is "sdp" (the new solution), "scaled" or "previous" (None: keep the law);
+        reason says why the new solution was not applied (None if it was, or if there was
+        none: the caller knows why).
+    """
+    if new is not None:
+        if new.alpha > prev.alpha * (1.0 + ROW_TOL):
+            reason: str | None = "alpha_increase"
+        elif converged or scaled is None or new.alpha <= scaled.alpha:
+            return new, "sdp", None
+        else:
+            reason = "not_better"
+    else:
+        reason = None
+    if scaled is not None:
+        return scaled, "scaled", reason
+    return None, "previous", reason
+
+
+def _p90(values: deque[float]) -> float:
+    if not values:
+        return 0.0
+    v = sorted(values)
+    return v[min(len(v) - 1, int(0.9 * len(v)))]
+
+
+class StepTimer:
+    """Timing estimates of the deadline mode: per iteration of each solver, and verify-and-issue."""
+
+    def __init__(self) -> None:
+        self._iter: dict[str, deque[float]] = {}
+        self._post: deque[float] = deque(maxlen=TIMING_WINDOW)
+
+    def add_solve(self, solver: str, elapsed: float, iterations: int) -> None:
+        if iterations > 0:
+            self._iter.setdefault(solver, deque(maxlen=TIMING_WINDOW)).append(elapsed / iterations)
+
+    def add_post(self, elapsed: float) -> None:
+        self._post.append(elapsed)
+
+    def iteration(self, solver: str) -> float:
+        """The 90th percentile of the solver's time per iteration (0 before any solve)."""
+        return _p90(self._iter.get(solver, deque()))
+
+    def post(self) -> float:
+        """The 90th percentile of the time from the end of a solve to the law's return."""
+        return _p90(self._post)
+
+
+def now() -> float:
+    """The clock of the deadline (monotonic wall time, s)."""
+    return time.perf_counter()
