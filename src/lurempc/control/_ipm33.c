@@ -234,7 +234,320 @@ static double dot(const double *restrict x, const double *restrict y, int n) {
     return (s0 + s1) + (s2 + s3);
 }
 
-typedef struct { int nb, N, nu, kk; int k[BMAX], off[BMAX], offF[BMAX]; } layout;
+/* Work space of one call: the block layout, the sparse lists of the F_bj, the iterates. */
+typedef struct {
+    int nb, N, nu, kk, km2;
+    int k[BMAX], off[BMAX], offF[BMAX];
+    const double *F0, *F, *c;
+    const unsigned char *nz;
+    int *sp_start, *sp_idx; /* nonzeros of F_bj: sp_idx/sp_val[sp_start[b*N+j] .. sp_start[b*N+j+1]) */
+    double *sp_val, *mem;
+    double *S, *Z, *Si, *LiS, *RZ, *LiZ, *rP, *dS, *dZ, *dSa, *dZa, *Cr; /* kk each */
+    double *W1, *W2, *W3, *G, *M, *LM, *rhs, *dz, *AZ;
+    double f0max, cmax;
+} work;
+
+#define SP_BEGIN(w, b, j) ((w)->sp_start[(b) * (w)->N + (j)])
+#define SP_END(w, b, j) ((w)->sp_start[(b) * (w)->N + (j) + 1])
+#define NZ(w, b, j) ((w)->nz[(b) * (w)->N + (j)])
+
+/* The layout of the blocks; 1 if a size is out of range. */
+static int layout_init(work *w, int nb, const int *k, int N) {
+    int kmax = 1;
+    w->nb = nb; w->N = N; w->nu = 0; w->kk = 0;
+    for (int b = 0, of = 0; b < nb; b++) {
+        if (k[b] > KMAX || k[b] < 1) return 1;
+        w->k[b] = k[b]; w->off[b] = w->kk; w->offF[b] = of;
+        w->kk += k[b] * k[b]; of += N * k[b] * k[b]; w->nu += k[b];
+        if (k[b] > kmax) kmax = k[b];
+    }
+    w->km2 = kmax * kmax;
+    return 0;
+}
+
+/* The sparse lists of the nonzero entries of every F_bj; 1 if out of memory. */
+static int sparse_init(work *w) {
+    int nb = w->nb, N = w->N, nnz = 0, q = 0;
+    for (int b = 0; b < nb; b++)
+        for (int j = 0; j < N; j++) if (NZ(w, b, j)) {
+            const double *Fj = w->F + w->offF[b] + (size_t)j * w->k[b] * w->k[b];
+            for (int i = 0; i < w->k[b] * w->k[b]; i++) nnz += Fj[i] != 0.0;
+        }
+    w->sp_start = (int *)malloc(sizeof(int) * (size_t)(nb * N + 1 + nnz + 1));
+    w->sp_val = (double *)malloc(sizeof(double) * (size_t)(nnz + 1));
+    if (!w->sp_start || !w->sp_val) return 1;
+    w->sp_idx = w->sp_start + nb * N + 1;
+    for (int b = 0; b < nb; b++)
+        for (int j = 0; j < N; j++) {
+            w->sp_start[b * N + j] = q;
+            if (!NZ(w, b, j)) continue;
+            const double *Fj = w->F + w->offF[b] + (size_t)j * w->k[b] * w->k[b];
+            for (int i = 0; i < w->k[b] * w->k[b]; i++)
+                if (Fj[i] != 0.0) { w->sp_idx[q] = i; w->sp_val[q] = Fj[i]; q++; }
+        }
+    w->sp_start[nb * N] = q;
+    return 0;
+}
+
+/* Allocate and partition the work space; 1 if out of memory. */
+static int memory_init(work *w) {
+    int kk = w->kk, km2 = w->km2, N = w->N;
+    size_t sz = (size_t)12 * kk + (size_t)6 * km2 + (size_t)N * km2 + (size_t)2 * N * N + (size_t)4 * N;
+    w->mem = (double *)calloc(sz, sizeof(double));
+    if (!w->mem) return 1;
+    double **kk_arrays[] = {&w->S, &w->Z, &w->Si, &w->LiS, &w->RZ, &w->LiZ,
+                            &w->rP, &w->dS, &w->dZ, &w->dSa, &w->dZa, &w->Cr};
+    double *p = w->mem;
+    for (int i = 0; i < 12; i++) { *kk_arrays[i] = p; p += kk; }
+    w->W1 = p; w->W2 = p + km2; w->W3 = p + 2 * km2; p += 6 * km2; /* W3: 2 km2, then 2 km2 spare */
+    w->G = p; p += (size_t)N * km2;
+    w->M = p; w->LM = p + N * N; p += 2 * N * N;
+    w->rhs = p; w->dz = p + N; w->AZ = p + 2 * N;
+    w->f0max = 0.0; w->cmax = 0.0;
+    for (int i = 0; i < kk; i++) if (fabs(w->F0[i]) > w->f0max) w->f0max = fabs(w->F0[i]);
+    for (int j = 0; j < N; j++) if (fabs(w->c[j]) > w->cmax) w->cmax = fabs(w->c[j]);
+    return 0;
+}
+
+static void work_free(work *w) {
+    free(w->mem);
+    free(w->sp_start);
+    free(w->sp_val);
+}
+
+/* S_b = F_b0 + sum_j z_j F_bj (from the sparse lists). */
+static void primal_slack(const work *w, const double *z, int b, double *Sb) {
+    memcpy(Sb, w->F0 + w->off[b], sizeof(double) * w->k[b] * w->k[b]);
+    for (int j = 0; j < w->N; j++) {
+        double zj = z[j];
+        for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) Sb[w->sp_idx[q]] += zj * w->sp_val[q];
+    }
+}
+
+/* S0 = F(z0) shifted where not safely > 0 (use_start), else init_scale I; Z0 = init_scale I. */
+static void start_point(work *w, double *z, const ipm_settings *st) {
+    if (!st->use_start) for (int j = 0; j < w->N; j++) z[j] = 0.0;
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb;
+        double *Sb = w->S + w->off[b], *Zb = w->Z + w->off[b];
+        memset(Sb, 0, sizeof(double) * n2);
+        memset(Zb, 0, sizeof(double) * n2);
+        if (st->use_start) {
+            primal_slack(w, z, b, Sb);
+            memcpy(w->W1, Sb, sizeof(double) * n2);
+            double lmin = min_eig(w->W1, kb, INFINITY);
+            double shift = lmin > 1e-3 * st->init_scale ? 0.0 : st->init_scale - lmin;
+            for (int i = 0; i < kb; i++) Sb[i * kb + i] += shift;
+        } else {
+            for (int i = 0; i < kb; i++) Sb[i * kb + i] = st->init_scale;
+        }
+        for (int i = 0; i < kb; i++) Zb[i * kb + i] = st->init_scale;
+    }
+}
+
+typedef struct { double pinf, dinf, mu, pobj, dobj, gap; } measures;
+
+/* r_P = F(z) - S, A*(Z) and the measures of the iterate. */
+static measures residuals(work *w, const double *z) {
+    measures ms = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    for (int j = 0; j < w->N; j++) { w->AZ[j] = 0.0; ms.pobj += w->c[j] * z[j]; }
+    for (int b = 0; b < w->nb; b++) {
+        int n2 = w->k[b] * w->k[b], o = w->off[b];
+        double *r = w->rP + o;
+        const double *Sb = w->S + o, *Zb = w->Z + o, *F0b = w->F0 + o;
+        memcpy(r, F0b, sizeof(double) * n2);
+        for (int j = 0; j < w->N; j++) {
+            double s = 0.0, zj = z[j];
+            for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) {
+                r[w->sp_idx[q]] += zj * w->sp_val[q];
+                s += w->sp_val[q] * Zb[w->sp_idx[q]];
+            }
+            w->AZ[j] += s;
+        }
+        for (int i = 0; i < n2; i++) {
+            r[i] -= Sb[i];
+            if (fabs(r[i]) > ms.pinf) ms.pinf = fabs(r[i]);
+            ms.mu += Sb[i] * Zb[i];
+            ms.dobj -= F0b[i] * Zb[i];
+        }
+    }
+    for (int j = 0; j < w->N; j++) { double d = fabs(w->c[j] - w->AZ[j]); if (d > ms.dinf) ms.dinf = d; }
+    ms.mu /= w->nu; ms.pinf /= 1.0 + w->f0max; ms.dinf /= 1.0 + w->cmax;
+    ms.gap = fabs(ms.pobj - ms.dobj) / (1.0 + fabs(ms.pobj));
+    return ms;
+}
+
+/* S = Ls Ls', LiS = Ls^-1, Si = LiS' LiS; Z = RZ RZ', LiZ = RZ^-1. 1 if S or Z is not > 0. */
+static int factorize(work *w) {
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb, o = w->off[b];
+        memcpy(w->W1, w->S + o, sizeof(double) * n2);
+        if (chol(w->W1, kb)) return 1;
+        tri_inv(w->W1, kb, w->LiS + o);
+        const double *Li = w->LiS + o;
+        double *Sib = w->Si + o;
+        for (int i = 0; i < kb; i++)
+            for (int j = 0; j <= i; j++) {
+                double s = 0.0;
+                for (int p = i; p < kb; p++) s += Li[p * kb + i] * Li[p * kb + j];
+                Sib[i * kb + j] = Sib[j * kb + i] = s;
+            }
+        memcpy(w->RZ + o, w->Z + o, sizeof(double) * n2);
+        if (chol(w->RZ + o, kb)) return 1;
+        tri_inv(w->RZ + o, kb, w->LiZ + o);
+    }
+    return 0;
+}
+
+/* G_j = RZ' F_j LiS' for every nonzero F_bj of block b (into w->G), then M += <G_i, G_j>. */
+static void gram_block(work *w, int b) {
+    int kb = w->k[b], n2 = kb * kb, o = w->off[b], N = w->N, km2 = w->km2;
+    const double *R = w->RZ + o, *Li = w->LiS + o;
+    for (int j = 0; j < N; j++) {
+        if (!NZ(w, b, j)) continue;
+        double *Gj = w->G + (size_t)j * km2, *W1 = w->W1;
+        /* W1 = F_j Li' : W1[a, c] = sum_p F_j[a, p] Li[c, p], p <= c (nonzeros of F_j only) */
+        memset(W1, 0, sizeof(double) * n2);
+        for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) {
+            int a = w->sp_idx[q] / kb, p = w->sp_idx[q] % kb;
+            double f = w->sp_val[q];
+            double *restrict row = W1 + a * kb;
+            for (int cc = p; cc < kb; cc++) row[cc] += f * Li[cc * kb + p];
+        }
+        /* Gj = R' W1 : Gj[a, cc] = sum_{p >= a} R[p, a] W1[p, cc] */
+        for (int a = 0; a < kb; a++) {
+            double *restrict g = Gj + a * kb;
+            for (int cc = 0; cc < kb; cc++) g[cc] = 0.0;
+            for (int p = a; p < kb; p++) {
+                double r = R[p * kb + a];
+                const double *restrict row = W1 + p * kb;
+                for (int cc = 0; cc < kb; cc++) g[cc] += r * row[cc];
+            }
+        }
+    }
+    for (int j = 0; j < N; j++) if (NZ(w, b, j))
+        for (int i = 0; i <= j; i++) if (NZ(w, b, i))
+            w->M[i * N + j] += dot(w->G + (size_t)i * km2, w->G + (size_t)j * km2, n2);
+}
+
+/* The Schur complement M (a Gram matrix) and its Cholesky factor LM; 1 if it fails. */
+static int schur(work *w) {
+    int N = w->N;
+    memset(w->M, 0, sizeof(double) * N * N);
+    for (int b = 0; b < w->nb; b++) gram_block(w, b);
+    for (int i = 0; i < N; i++) for (int j = 0; j < i; j++) w->M[i * N + j] = w->M[j * N + i];
+    memcpy(w->LM, w->M, sizeof(double) * N * N);
+    if (!chol(w->LM, N)) return 0;
+    double dmax = 0.0; /* regularise once, relative to the diagonal */
+    for (int i = 0; i < N; i++) if (w->M[i * N + i] > dmax) dmax = w->M[i * N + i];
+    memcpy(w->LM, w->M, sizeof(double) * N * N);
+    for (int i = 0; i < N; i++) w->LM[i * N + i] += 1e-14 * dmax;
+    return chol(w->LM, N);
+}
+
+/* rhs = -c + sum_b tr(F_b. Q_b), Q_b = sig mu S^-1 - Z r_P S^-1 (- C_b in the corrector). */
+static void right_hand_side(work *w, int pass, double sig_mu, int rp_zero) {
+    for (int j = 0; j < w->N; j++) w->rhs[j] = -w->c[j];
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb, o = w->off[b];
+        const double *Sib = w->Si + o;
+        double *Q = w->W2;
+        for (int i = 0; i < n2; i++) Q[i] = sig_mu * Sib[i];
+        if (!rp_zero) {
+            matmul(w->Z + o, w->rP + o, w->W1, kb);
+            matmul(w->W1, Sib, w->W3, kb);
+            for (int i = 0; i < n2; i++) Q[i] -= w->W3[i];
+        }
+        if (pass == 1) { /* corrector C_b = dZa dSa S^-1, kept for dZ */
+            matmul(w->dZa + o, w->dSa + o, w->W1, kb);
+            matmul(w->W1, Sib, w->Cr + o, kb);
+            for (int i = 0; i < n2; i++) Q[i] -= w->Cr[o + i];
+        }
+        for (int i = 0; i < kb; i++) /* tr(F Q) = tr(F sym(Q)) for symmetric F */
+            for (int j = 0; j < i; j++) Q[i * kb + j] = Q[j * kb + i] = 0.5 * (Q[i * kb + j] + Q[j * kb + i]);
+        for (int j = 0; j < w->N; j++) {
+            double acc = 0.0;
+            for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) acc += w->sp_val[q] * Q[w->sp_idx[q]];
+            w->rhs[j] += acc;
+        }
+    }
+}
+
+/* dz, dS = r_P + sum dz_j F_j, dZ = sym(sig mu S^-1 - Z - Z dS S^-1 (- C_b)) of one pass, and the
+ * largest feasible step lengths (capped at 1/lcap); 1 if a step length is not a number. */
+static int direction(work *w, int pass, double sig_mu, double lcap, double *tp, double *td) {
+    memcpy(w->dz, w->rhs, sizeof(double) * w->N);
+    chol_solve(w->LM, w->N, w->dz);
+    *tp = INFINITY; *td = INFINITY;
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb, o = w->off[b];
+        double *dSb = (pass == 0 ? w->dSa : w->dS) + o, *dZb = (pass == 0 ? w->dZa : w->dZ) + o, *W2 = w->W2;
+        const double *Sib = w->Si + o, *Zb = w->Z + o;
+        memcpy(dSb, w->rP + o, sizeof(double) * n2);
+        for (int j = 0; j < w->N; j++) {
+            double dj = w->dz[j];
+            for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) dSb[w->sp_idx[q]] += dj * w->sp_val[q];
+        }
+        matmul(Zb, dSb, w->W1, kb);
+        matmul(w->W1, Sib, W2, kb);
+        for (int i = 0; i < n2; i++) W2[i] = sig_mu * Sib[i] - Zb[i] - W2[i];
+        if (pass == 1) for (int i = 0; i < n2; i++) W2[i] -= w->Cr[o + i];
+        for (int i = 0; i < kb; i++)
+            for (int j = 0; j <= i; j++) dZb[i * kb + j] = dZb[j * kb + i] = 0.5 * (W2[i * kb + j] + W2[j * kb + i]);
+        double t = max_step(w->LiS + o, dSb, kb, lcap, w->W3);
+        if (t < *tp) *tp = t;
+        t = max_step(w->LiZ + o, dZb, kb, lcap, w->W3);
+        if (t < *td) *td = t;
+        if (isnan(*tp) || isnan(*td) || isnan(t)) return 1;
+    }
+    return 0;
+}
+
+/* Mehrotra's centring sigma = (mu_affine / mu)^3 from the predictor's step lengths. */
+static double centring(const work *w, double tp, double td, double mu) {
+    double ap = tp < 1.0 ? tp : 1.0, ad = td < 1.0 ? td : 1.0, mua = 0.0;
+    for (int i = 0; i < w->kk; i++) mua += (w->S[i] + ap * w->dSa[i]) * (w->Z[i] + ad * w->dZa[i]);
+    mua /= w->nu;
+    double ratio = mua / mu;
+    if (ratio < 0.0) ratio = 0.0;
+    if (ratio > 1.0) ratio = 1.0;
+    return ratio * ratio * ratio;
+}
+
+/* Predictor, corrector and the step; 1 on a numerical failure. */
+static int iterate(work *w, double *z, const measures *ms, const ipm_settings *st) {
+    if (factorize(w) || schur(w)) return 1;
+    int rp_zero = ms->pinf == 0.0;
+    double tp, td;
+    right_hand_side(w, 0, 0.0, rp_zero);
+    if (direction(w, 0, 0.0, 1.0, &tp, &td)) return 1; /* predictor: steps are capped at 1 */
+    double sig_mu = centring(w, tp, td, ms->mu) * ms->mu;
+    right_hand_side(w, 1, sig_mu, rp_zero);
+    if (direction(w, 1, sig_mu, st->step_frac, &tp, &td)) return 1;
+    double alp = st->step_frac * tp, ald = st->step_frac * td;
+    if (alp > 1.0) alp = 1.0;
+    if (ald > 1.0) ald = 1.0;
+    for (int j = 0; j < w->N; j++) z[j] += alp * w->dz[j];
+    for (int i = 0; i < w->kk; i++) { w->S[i] += alp * w->dS[i]; w->Z[i] += ald * w->dZ[i]; }
+    if (alp == 1.0) /* full primal step: S = F(z) exactly, r_P = 0 from now on */
+        for (int b = 0; b < w->nb; b++) primal_slack(w, z, b, w->S + w->off[b]);
+    return 0;
+}
+
+/* Record the measures; the status to stop with, or -1 to go on. */
+static int stop_status(const work *w, const measures *ms, int it, const ipm_settings *st, ipm_info *info) {
+    int feasible = ms->pinf <= st->tol_pfeas;
+    info->pobj = ms->pobj; info->dobj = ms->dobj; info->gap = ms->gap; info->pinf = ms->pinf;
+    info->dinf = ms->dinf; info->mu = ms->mu; info->iterations = it;
+    if (feasible && info->feasible_since < 0) info->feasible_since = it;
+    info->best_feasible_obj = feasible ? ms->pobj : INFINITY;
+    if (!isfinite(ms->mu) || !isfinite(ms->pobj) || !isfinite(ms->gap)) return 3;
+    if (ms->gap <= st->tol_gap && feasible && ms->dinf <= st->tol_dfeas) return 0;
+    if (ms->mu > 1e12 * (1.0 + st->init_scale) || fabs(ms->pobj) > 1e12 * (1.0 + fabs(ms->dobj) + w->f0max))
+        return 4; /* diverging: (33) is probably infeasible at this state */
+    if (it == st->max_iter) return 1;
+    return -1;
+}
 
 /*
  * nb blocks of sizes k[b]; N variables; F0: concatenated k_b^2 constants; F: for each
@@ -243,282 +556,28 @@ typedef struct { int nb, N, nu, kk; int k[BMAX], off[BMAX], offF[BMAX]; } layout
  */
 int ipm_solve(int nb, const int *k, int N, const double *F0, const double *F, const unsigned char *nz,
               const double *c, double *z, const ipm_settings *st, ipm_info *info) {
-    double t_start = now_s();
-    layout Lo;
+    double t_start = now_s(), t_last = t_start, t_iter = st->iter_time > 0.0 ? st->iter_time : 0.0;
+    work w;
+    memset(&w, 0, sizeof(w));
     info->status = 3; info->iterations = 0; info->feasible_since = -1; info->best_feasible_obj = INFINITY;
     info->elapsed = 0.0;
-    if (nb > BMAX || nb < 1 || N < 1) return 3;
-    Lo.nb = nb; Lo.N = N; Lo.nu = 0; Lo.kk = 0;
-    int kmax = 1;
-    for (int b = 0, of = 0; b < nb; b++) {
-        if (k[b] > KMAX || k[b] < 1) return 3;
-        Lo.k[b] = k[b]; Lo.off[b] = Lo.kk; Lo.offF[b] = of;
-        Lo.kk += k[b] * k[b]; of += N * k[b] * k[b]; Lo.nu += k[b];
-        if (k[b] > kmax) kmax = k[b];
-    }
-    int kk = Lo.kk, km2 = kmax * kmax;
-    size_t sz = (size_t)12 * kk + (size_t)6 * km2 + (size_t)N * km2 + (size_t)2 * N * N + (size_t)4 * N;
-    double *mem = (double *)calloc(sz, sizeof(double));
-    if (!mem) return 3;
-    /* the nonzeros of every F_bj: entries sp_idx/sp_val[sp_start[b*N+j] .. sp_start[b*N+j+1]) */
-    int nnz_total = 0;
-    for (int b = 0; b < nb; b++)
-        for (int j = 0; j < N; j++) if (nz[b * N + j]) {
-            const double *Fj = F + Lo.offF[b] + (size_t)j * k[b] * k[b];
-            for (int i = 0; i < k[b] * k[b]; i++) nnz_total += Fj[i] != 0.0;
-        }
-    int *sp_start = (int *)malloc(sizeof(int) * (nb * N + 1) + sizeof(int) * (nnz_total + 1));
-    double *sp_val = (double *)malloc(sizeof(double) * (nnz_total + 1));
-    if (!sp_start || !sp_val) { free(mem); free(sp_start); free(sp_val); return 3; }
-
-    int *sp_idx = sp_start + nb * N + 1;
-    {
-        int q = 0;
-        for (int b = 0; b < nb; b++)
-            for (int j = 0; j < N; j++) {
-                sp_start[b * N + j] = q;
-                if (!nz[b * N + j]) continue;
-                const double *Fj = F + Lo.offF[b] + (size_t)j * k[b] * k[b];
-                for (int i = 0; i < k[b] * k[b]; i++) if (Fj[i] != 0.0) { sp_idx[q] = i; sp_val[q] = Fj[i]; q++; }
-            }
-        sp_start[nb * N] = q;
-    }
-#define SP_BEGIN(b, j) (sp_start[(b) * N + (j)])
-#define SP_END(b, j) (sp_start[(b) * N + (j) + 1])
-    double *S = mem, *Z = S + kk, *Si = Z + kk, *LiS = Si + kk, *RZ = LiS + kk, *LiZ = RZ + kk;
-    double *rP = LiZ + kk, *dS = rP + kk, *dZ = dS + kk, *dSa = dZ + kk, *dZa = dSa + kk, *Cr = dZa + kk;
-    double *W1 = Cr + kk, *W2 = W1 + km2, *W3 = W2 + km2, *W4 = W3 + 2 * km2; /* W3: 2 km2 */
-    double *G = W4 + 2 * km2, *M = G + (size_t)N * km2, *LM = M + N * N, *rhs = LM + N * N, *dz = rhs + N;
-    double *AZ = dz + N;
-    double f0max = 0.0, cmax = 0.0;
-    for (int i = 0; i < kk; i++) if (fabs(F0[i]) > f0max) f0max = fabs(F0[i]);
-    for (int j = 0; j < N; j++) if (fabs(c[j]) > cmax) cmax = fabs(c[j]);
-    if (!st->use_start) for (int j = 0; j < N; j++) z[j] = 0.0;
-#define FB(b, j) (F + Lo.offF[b] + (size_t)(j) * k[b] * k[b])
-#define NZ(b, j) (nz[(b) * N + (j)])
-    /* starting point */
-    for (int b = 0; b < nb; b++) {
-        int kb = k[b], n2 = kb * kb;
-        double *Sb = S + Lo.off[b], *Zb = Z + Lo.off[b];
-        memset(Sb, 0, sizeof(double) * n2);
-        memset(Zb, 0, sizeof(double) * n2);
-        if (st->use_start) {
-            memcpy(Sb, F0 + Lo.off[b], sizeof(double) * n2);
-            for (int j = 0; j < N; j++) if (NZ(b, j) && z[j] != 0.0) {
-                const double *Fj = FB(b, j);
-                for (int i = 0; i < n2; i++) Sb[i] += z[j] * Fj[i];
-            }
-            memcpy(W1, Sb, sizeof(double) * n2);
-            double lmin = min_eig(W1, kb, INFINITY);
-            double shift = lmin > 1e-3 * st->init_scale ? 0.0 : st->init_scale - lmin;
-            for (int i = 0; i < kb; i++) Sb[i * kb + i] += shift;
-        } else {
-            for (int i = 0; i < kb; i++) Sb[i * kb + i] = st->init_scale;
-        }
-        for (int i = 0; i < kb; i++) Zb[i * kb + i] = st->init_scale;
-    }
-    info->status = 1;
-    int it, feasible = 0;
-    double t_last = t_start, t_iter = st->iter_time > 0.0 ? st->iter_time : 0.0;
-    for (it = 0; it <= st->max_iter; it++) {
-        /* residuals and measures */
-        double pinf = 0.0, mu = 0.0, dobj = 0.0, pobj = 0.0, dinf = 0.0;
-        for (int j = 0; j < N; j++) { AZ[j] = 0.0; pobj += c[j] * z[j]; }
-        for (int b = 0; b < nb; b++) {
-            int n2 = k[b] * k[b];
-            double *r = rP + Lo.off[b];
-            const double *Sb = S + Lo.off[b], *Zb = Z + Lo.off[b], *F0b = F0 + Lo.off[b];
-            memcpy(r, F0b, sizeof(double) * n2);
-            for (int j = 0; j < N; j++) {
-                double s = 0.0, zj = z[j];
-                for (int q = SP_BEGIN(b, j); q < SP_END(b, j); q++) {
-                    r[sp_idx[q]] += zj * sp_val[q];
-                    s += sp_val[q] * Zb[sp_idx[q]];
-                }
-                AZ[j] += s;
-            }
-            for (int i = 0; i < n2; i++) {
-                r[i] -= Sb[i];
-                if (fabs(r[i]) > pinf) pinf = fabs(r[i]);
-                mu += Sb[i] * Zb[i];
-                dobj -= F0b[i] * Zb[i];
-            }
-        }
-        for (int j = 0; j < N; j++) { double d = fabs(c[j] - AZ[j]); if (d > dinf) dinf = d; }
-        mu /= Lo.nu; pinf /= 1.0 + f0max; dinf /= 1.0 + cmax;
-        double gap = fabs(pobj - dobj) / (1.0 + fabs(pobj));
-        info->pobj = pobj; info->dobj = dobj; info->gap = gap; info->pinf = pinf; info->dinf = dinf;
-        info->mu = mu; info->iterations = it;
-        feasible = pinf <= st->tol_pfeas;
-        if (feasible) {
-            if (info->feasible_since < 0) info->feasible_since = it;
-            info->best_feasible_obj = pobj;
-        } else {
-            info->best_feasible_obj = INFINITY;
-        }
-        if (!isfinite(mu) || !isfinite(pobj) || !isfinite(gap)) { info->status = 3; break; }
-        if (gap <= st->tol_gap && feasible && dinf <= st->tol_dfeas) { info->status = 0; break; }
-        if (mu > 1e12 * (1.0 + st->init_scale) || fabs(pobj) > 1e12 * (1.0 + fabs(info->dobj) + f0max)) {
-            info->status = 4; /* diverging: (33) is probably infeasible at this state */
-            break;
-        }
-        if (it == st->max_iter) { info->status = 1; break; }
-        if (st->time_limit > 0.0) { /* stop if the next iteration would end past the limit */
+    if (nb > BMAX || nb < 1 || N < 1 || layout_init(&w, nb, k, N)) return 3;
+    w.F0 = F0; w.F = F; w.c = c; w.nz = nz;
+    if (sparse_init(&w) || memory_init(&w)) { work_free(&w); return 3; }
+    start_point(&w, z, st);
+    for (int it = 0; it <= st->max_iter; it++) {
+        measures ms = residuals(&w, z);
+        int status = stop_status(&w, &ms, it, st, info);
+        if (status < 0 && st->time_limit > 0.0) { /* stop if the next iteration would end past the limit */
             double t_now = now_s();
             if (it > 0 && t_now - t_last > t_iter) t_iter = t_now - t_last; /* the longest so far */
             t_last = t_now;
-            if (t_now - t_start + t_iter > st->time_limit) { info->status = 2; break; }
+            if (t_now - t_start + t_iter > st->time_limit) status = 2;
         }
-
-        /* factorizations: S = Ls Ls', LiS = Ls^-1, Si = LiS' LiS; Z = RZ RZ', LiZ = RZ^-1 */
-        int fail = 0;
-        for (int b = 0; b < nb && !fail; b++) {
-            int kb = k[b], n2 = kb * kb, o = Lo.off[b];
-            memcpy(W1, S + o, sizeof(double) * n2);
-            if (chol(W1, kb)) { fail = 1; break; }
-            tri_inv(W1, kb, LiS + o);
-            const double *Li = LiS + o;
-            double *Sib = Si + o;
-            for (int i = 0; i < kb; i++)
-                for (int j = 0; j <= i; j++) {
-                    double s = 0.0;
-                    for (int p = i; p < kb; p++) s += Li[p * kb + i] * Li[p * kb + j];
-                    Sib[i * kb + j] = Sib[j * kb + i] = s;
-                }
-            memcpy(RZ + o, Z + o, sizeof(double) * n2);
-            if (chol(RZ + o, kb)) { fail = 1; break; }
-            tri_inv(RZ + o, kb, LiZ + o);
-        }
-        if (fail) { info->status = 3; break; }
-        /* Schur complement as a Gram matrix: G_j = RZ' F_j LiS' */
-        memset(M, 0, sizeof(double) * N * N);
-        for (int b = 0; b < nb; b++) {
-            int kb = k[b], n2 = kb * kb, o = Lo.off[b];
-            const double *R = RZ + o, *Li = LiS + o;
-            for (int j = 0; j < N; j++) {
-                double *Gj = G + (size_t)j * km2;
-                if (!NZ(b, j)) continue;
-                /* W1 = F_j Li' : W1[a, c] = sum_p F_j[a, p] Li[c, p], p <= c (nonzeros of F_j only) */
-                memset(W1, 0, sizeof(double) * n2);
-                for (int q = SP_BEGIN(b, j); q < SP_END(b, j); q++) {
-                    int a = sp_idx[q] / kb, p = sp_idx[q] % kb;
-                    double f = sp_val[q];
-                    double *restrict w = W1 + a * kb;
-                    for (int cc = p; cc < kb; cc++) w[cc] += f * Li[cc * kb + p];
-                }
-                /* Gj = R' W1 : Gj[a, cc] = sum_{p >= a} R[p, a] W1[p, cc] */
-                for (int a = 0; a < kb; a++) {
-                    double *restrict g = Gj + a * kb;
-                    for (int cc = 0; cc < kb; cc++) g[cc] = 0.0;
-                    for (int p = a; p < kb; p++) {
-                        double r = R[p * kb + a];
-                        const double *restrict w = W1 + p * kb;
-                        for (int cc = 0; cc < kb; cc++) g[cc] += r * w[cc];
-                    }
-                }
-            }
-            for (int j = 0; j < N; j++) if (NZ(b, j))
-                for (int i = 0; i <= j; i++) if (NZ(b, i)) {
-                    const double *gi = G + (size_t)i * km2, *gj = G + (size_t)j * km2;
-                    M[i * N + j] += dot(gi, gj, n2);
-                }
-        }
-        for (int i = 0; i < N; i++) for (int j = 0; j < i; j++) M[i * N + j] = M[j * N + i];
-        memcpy(LM, M, sizeof(double) * N * N);
-        if (chol(LM, N)) { /* regularise once, relative to the diagonal */
-            double dmax = 0.0;
-            for (int i = 0; i < N; i++) if (M[i * N + i] > dmax) dmax = M[i * N + i];
-            memcpy(LM, M, sizeof(double) * N * N);
-            for (int i = 0; i < N; i++) LM[i * N + i] += 1e-14 * dmax;
-            if (chol(LM, N)) { info->status = 3; break; }
-        }
-        int rp_zero = pinf == 0.0;
-        double alp = 0.0, ald = 0.0, sig = 0.0;
-        for (int pass = 0; pass < 2; pass++) {
-            for (int j = 0; j < N; j++) rhs[j] = -c[j];
-            for (int b = 0; b < nb; b++) {
-                int kb = k[b], n2 = kb * kb, o = Lo.off[b];
-                const double *Sib = Si + o;
-                double *Q = W2;
-                for (int i = 0; i < n2; i++) Q[i] = sig * mu * Sib[i];
-                if (!rp_zero) {
-                    matmul(Z + o, rP + o, W1, kb);
-                    matmul(W1, Sib, W3, kb);
-                    for (int i = 0; i < n2; i++) Q[i] -= W3[i];
-                }
-                if (pass == 1) { /* corrector C_b = dZa dSa S^-1, kept for dZ */
-                    matmul(dZa + o, dSa + o, W1, kb);
-                    matmul(W1, Sib, Cr + o, kb);
-                    for (int i = 0; i < n2; i++) Q[i] -= Cr[o + i];
-                }
-                for (int i = 0; i < kb; i++) /* tr(F Q) = tr(F sym(Q)) for symmetric F */
-                    for (int j = 0; j < i; j++) Q[i * kb + j] = Q[j * kb + i] = 0.5 * (Q[i * kb + j] + Q[j * kb + i]);
-                for (int j = 0; j < N; j++) {
-                    double acc = 0.0;
-                    for (int q = SP_BEGIN(b, j); q < SP_END(b, j); q++) acc += sp_val[q] * Q[sp_idx[q]];
-                    rhs[j] += acc;
-                }
-            }
-            memcpy(dz, rhs, sizeof(double) * N);
-            chol_solve(LM, N, dz);
-            double tp = INFINITY, td = INFINITY;
-            for (int b = 0; b < nb; b++) {
-                int kb = k[b], n2 = kb * kb, o = Lo.off[b];
-                double *dSb = (pass == 0 ? dSa : dS) + o, *dZb = (pass == 0 ? dZa : dZ) + o;
-                const double *Sib = Si + o, *Zb = Z + o;
-                memcpy(dSb, rP + o, sizeof(double) * n2);
-                for (int j = 0; j < N; j++) {
-                    double dj = dz[j];
-                    for (int q = SP_BEGIN(b, j); q < SP_END(b, j); q++) dSb[sp_idx[q]] += dj * sp_val[q];
-                }
-                matmul(Zb, dSb, W1, kb);
-                matmul(W1, Sib, W2, kb);
-                for (int i = 0; i < n2; i++) W2[i] = sig * mu * Sib[i] - Zb[i] - W2[i];
-                if (pass == 1) for (int i = 0; i < n2; i++) W2[i] -= Cr[o + i];
-                for (int i = 0; i < kb; i++)
-                    for (int j = 0; j <= i; j++) dZb[i * kb + j] = dZb[j * kb + i] = 0.5 * (W2[i * kb + j] + W2[j * kb + i]);
-                double lcap = pass == 0 ? 1.0 : st->step_frac; /* steps are capped at 1 */
-                double t = max_step(LiS + o, dSb, kb, lcap, W3);
-                if (t < tp) tp = t;
-                t = max_step(LiZ + o, dZb, kb, lcap, W3);
-                if (t < td) td = t;
-                if (isnan(tp) || isnan(td) || isnan(t)) fail = 1;
-            }
-            if (fail) break;
-            if (pass == 0) {
-                double ap = tp < 1.0 ? tp : 1.0, ad = td < 1.0 ? td : 1.0, mua = 0.0;
-                for (int i = 0; i < kk; i++) mua += (S[i] + ap * dSa[i]) * (Z[i] + ad * dZa[i]);
-                mua /= Lo.nu;
-                double ratio = mua / mu;
-                if (ratio < 0.0) ratio = 0.0;
-                if (ratio > 1.0) ratio = 1.0;
-                sig = ratio * ratio * ratio;
-            } else {
-                alp = st->step_frac * tp; if (alp > 1.0) alp = 1.0;
-                ald = st->step_frac * td; if (ald > 1.0) ald = 1.0;
-            }
-        }
-        if (fail) { info->status = 3; break; }
-        for (int j = 0; j < N; j++) z[j] += alp * dz[j];
-        for (int i = 0; i < kk; i++) { S[i] += alp * dS[i]; Z[i] += ald * dZ[i]; }
-        if (alp == 1.0) { /* full primal step: S = F(z) exactly, r_P = 0 from now on */
-            for (int b = 0; b < nb; b++) {
-                int n2 = k[b] * k[b], o = Lo.off[b];
-                memcpy(S + o, F0 + o, sizeof(double) * n2);
-                for (int j = 0; j < N; j++) {
-                    double zj = z[j];
-                    for (int q = SP_BEGIN(b, j); q < SP_END(b, j); q++) S[o + sp_idx[q]] += zj * sp_val[q];
-                }
-            }
-        }
+        if (status < 0 && iterate(&w, z, &ms, st)) status = 3;
+        if (status >= 0) { info->status = status; break; }
     }
-#undef FB
-#undef NZ
-#undef SP_BEGIN
-#undef SP_END
-    free(mem);
-    free(sp_start);
-    free(sp_val);
+    work_free(&w);
     info->elapsed = now_s() - t_start;
     return info->status;
 }
