@@ -154,11 +154,9 @@ static int sturm_count(const double *d, const double *e, int k, double x) {
     return cnt;
 }
 
-/* min(λ_min(A), cap) for symmetric A (destroyed): Householder tridiagonalisation, then
- * one Sturm count at cap and, only if λ_min < cap, bisection to a relative 1e-9. */
-static double min_eig(double *A, int k, double cap) {
-    if (k == 1) return A[0] < cap ? A[0] : cap;
-    double d[KMAX], e[KMAX], v[KMAX], p[KMAX];
+/* Householder tridiagonalisation of symmetric A (destroyed, k >= 2): diagonal d, off-diagonal e. */
+static void tridiagonalise(double *A, int k, double *d, double *e) {
+    double v[KMAX], p[KMAX];
     for (int i = 0; i < k - 2; i++) {
         int m = k - i - 1; /* length of x = A[i+1:, i] */
         double nrm = 0.0;
@@ -192,6 +190,14 @@ static double min_eig(double *A, int k, double cap) {
     d[k - 2] = A[(k - 2) * k + k - 2];
     d[k - 1] = A[(k - 1) * k + k - 1];
     e[k - 2] = A[(k - 1) * k + k - 2];
+}
+
+/* min(λ_min(A), cap) for symmetric A (destroyed): Householder tridiagonalisation, then
+ * one Sturm count at cap and, only if λ_min < cap, bisection. */
+static double min_eig(double *A, int k, double cap) {
+    if (k == 1) return A[0] < cap ? A[0] : cap;
+    double d[KMAX], e[KMAX];
+    tridiagonalise(A, k, d, e);
     double lo = INFINITY, hi = -INFINITY;
     for (int i = 0; i < k; i++) {
         double r = (i > 0 ? fabs(e[i - 1]) : 0.0) + (i < k - 1 ? fabs(e[i]) : 0.0);
