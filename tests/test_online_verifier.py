@@ -1,0 +1,115 @@
+"""The online verifier and the scaled certificate give the very margins of ``certify``."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lurempc as lm
+from lurempc import lmi
+from lurempc.certify import OnlineVerifier, certify, scaled_certificate
+from lurempc.control.robust_mpc import RobustMPC
+from lurempc.errors import ArgumentError
+from lurempc.simulate import simulate
+
+MARGIN_TOL = 1e-12
+"""|margin(OnlineVerifier) − margin(certify)|: the same formulas, assembled differently (rounding)."""
+SHAPE_RTOL = 1e-12  # λ_min(X), relative: eigh and eigvalsh of the same matrix
+MARGINS = ("decrease_margin", "row_margin", "shape_margin", "inclusion_margin")
+
+
+def _plants(arm):
+    s = arm.system
+    ranged = lm.LureSystem(s.A, s.B, s.G, s.H, beta=s.beta, z_max=1.2)  # adds the rows |Hx| ≤ 1.2
+    return {"arm": s, "arm with a range": ranged}
+
+
+@pytest.fixture(scope="module")
+def certificates(arm):
+    """(X, K, α, x_k) applied along the arm's closed loop: verified certificates of (33)."""
+    mpc = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, sample_time=arm.robust_sample_time)
+    tr = simulate(arm.system, mpc, arm.x0, arm.t_final, nonlinearity=arm.gamma)
+    states = [tr.x[np.flatnonzero(tr.t == t)[-1]] for t in tr.law_times]
+    mpc.reset()
+    out = []
+    for x in states:
+        law = mpc.law(0.0, x)
+        if law.info["source"] == "sdp":
+            out.append((np.array(law.info["X"]), np.array(law.gain), law.info["alpha"], x))
+    return out
+
+
+def _candidates(certs, rng):
+    """Passing and failing variants: perturbed X, K, α, points inside and outside, X indefinite."""
+    for X, K, a, x in certs:
+        n = len(X)
+        E = rng.normal(size=(n, n))
+        E = (E + E.T) * np.linalg.norm(X) / (2 * np.linalg.norm(E))
+        yield X, K, a, x
+        for d in (1e-9, 1e-3, 0.1):
+            yield X + d * E, K, a, x
+            yield X, K * (1.0 + d) + d * rng.normal(size=K.shape), a, x
+        for c in (0.5, 0.9, 1.1, 1.5, 3.0):
+            yield X, K, c * a, x
+        for c in (0.5, 1.0001, 2.0):
+            yield X, K, a, c * x
+        yield X - 2.0 * np.linalg.eigvalsh(X).max() * np.eye(n), K, a, x
+        yield X, -K, a, x  # u = −Kx: the wrong sign convention
+
+
+def _same(c1, c2):
+    for name in MARGINS:
+        a, b = getattr(c1, name), getattr(c2, name)
+        if name == "inclusion_margin" and np.isinf(a):
+            assert a == b
+        elif name == "shape_margin":
+            assert a == pytest.approx(b, rel=SHAPE_RTOL, abs=1e-300)
+        else:
+            assert abs(a - b) <= MARGIN_TOL, (name, a, b)
+    assert c1.ok == c2.ok
+
+
+@pytest.mark.parametrize("plant", ["arm", "arm with a range"])
+def test_margins_equal_certify_on_many_candidates(arm, certificates, rng, plant):
+    system = _plants(arm)[plant]
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    ver = OnlineVerifier(system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    verdicts = []
+    for X, K, a, x in _candidates(certificates, rng):
+        ref = certify(system, arm.constraints, X, K, a, arm.tau, Q_half=Qh, R_half=Rh, point=x)
+        _same(ver.certify(X, K, a, x), ref)
+        verdicts.append(ref.ok)
+    assert sum(verdicts) >= 50 and len(verdicts) - sum(verdicts) >= 100  # both kinds, many of each
+
+
+def test_a_solvers_answer_is_checked_with_the_gain_it_implies(arm, certificates):
+    """certify_solution: K = Y X⁻¹, then exactly the margins of certify(X, K, α) (Y recomputed)."""
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    ver = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    for X, K, a, x in certificates:
+        K2, cert, Xinv = ver.certify_solution(X, K @ X, a, x)
+        assert np.allclose(K2, K, rtol=1e-9, atol=1e-12)
+        assert np.allclose(Xinv @ X, np.eye(len(X)), atol=1e-9)
+        _same(cert, certify(arm.system, arm.constraints, X, K2, a, arm.tau, Q_half=Qh, R_half=Rh, point=x))
+    X, K, a, x = certificates[0]
+    assert ver.certify_solution(-X, K @ X, a, x) is None  # no gain without X ≻ 0
+    assert ver.certify_solution(X, np.full_like(K, np.nan), a, x) is None
+
+
+@pytest.mark.parametrize("s", [1e-3, 0.3, 0.9, 1.0])
+def test_the_scaled_certificate_is_certifys_at_the_scaled_point(arm, certificates, s):
+    """(sX, K, sα) at a state x with xᵀX⁻¹x = s: margins by homogeneity = certify's."""
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    for X, K, a, x in certificates:
+        cert = certify(arm.system, arm.constraints, X, K, a, arm.tau, Q_half=Qh, R_half=Rh, point=x)
+        xs = x * np.sqrt(s / float(x @ np.linalg.solve(X, x)))
+        ref = certify(arm.system, arm.constraints, s * X, K, s * a, arm.tau, Q_half=Qh, R_half=Rh, point=xs)
+        _same(scaled_certificate(cert, s), ref)
+        assert ref.ok
+
+
+def test_scaled_certificate_needs_a_positive_factor():
+    cert = lm.Certificate(decrease_margin=0.1, row_margin=0.2, shape_margin=1.0)
+    for bad in (0.0, -1.0, np.nan, np.inf):
+        with pytest.raises(ArgumentError, match="s must be"):
+            scaled_certificate(cert, bad)

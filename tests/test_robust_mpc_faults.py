@@ -1,0 +1,298 @@
+"""Theorem 3 online: every solver fault survived, α_k non-increasing, the deadline mode.
+
+The answers of the online solvers (the compiled IPM and Clarabel) are replaced during a
+closed loop on the robot arm by every kind of fault a solver produces: statuses without an
+answer, perturbed and non-finite answers, exceptions. Each applied gain is then checked
+with the full :func:`lurempc.certify.certify`, independently of the controller's verifier.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lurempc import lmi
+from lurempc.certify import ROW_TOL, certify
+from lurempc.control._conic import ConicSolution
+from lurempc.control.robust_mpc import RobustMPC
+from lurempc.errors import InfeasibleStateError, SolverError
+from lurempc.simulate import simulate
+
+MONOTONE_RTOL = ROW_TOL  # α_k ≤ α_{k−1}(1 + ROW_TOL): the acceptance rule's own margin
+LEVEL_TOL = 1e-9  # x_k on the boundary of the scaled ellipsoid (rounding of s = x_kᵀX⁻¹x_k)
+
+
+class PanicException(BaseException):
+    """Stands for PyO3's PanicException (a Rust panic inside Clarabel), a BaseException."""
+
+
+def _no_answer(status):
+    return lambda real: ConicSolution(status, None, None, None, 1e-4, 3)
+
+
+def _answer(status, fX=lambda X: X, fY=lambda Y: Y, fa=lambda a: a):
+    def fault(real):
+        sol = real()
+        return ConicSolution(status, fX(sol.X), fY(sol.Y), fa(sol.alpha), sol.solver_time, sol.iterations)
+
+    return fault
+
+
+def _raise(exc):
+    def fault(real):
+        raise exc
+
+    return fault
+
+
+STATUS_FAULTS = {
+    "inaccurate, no answer": _no_answer("optimal_inaccurate"),
+    "max iterations": _no_answer("user_limit"),
+    "infeasible": _no_answer("infeasible"),
+    "numerical error": _no_answer("solver_error"),
+}
+ANSWER_FAULTS = {
+    "inaccurate, perturbed": _answer("optimal_inaccurate", fX=lambda X: 10.0 * X, fY=lambda Y: 10.0 * Y),
+    "rows violated": _answer("optimal", fX=lambda X: 10.0 * X, fY=lambda Y: 10.0 * Y),
+    "gain flipped": _answer("optimal", fY=lambda Y: -Y),
+    "X indefinite": _answer("optimal", fX=lambda X: X - 2.0 * np.linalg.eigvalsh(X).max() * np.eye(len(X))),
+    "alpha too small": _answer("optimal", fa=lambda a: 1e-3 * a),
+    "NaN in X": _answer("optimal", fX=lambda X: np.where(np.eye(len(X)) > 0, np.nan, X)),
+    "infinite alpha": _answer("optimal", fa=lambda a: np.inf),
+}
+EXCEPTION_FAULTS = {
+    "RuntimeError": _raise(RuntimeError("injected runtime error")),
+    "ValueError": _raise(ValueError("injected bad data")),
+    "FloatingPointError": _raise(FloatingPointError("injected overflow")),
+    "LinAlgError": _raise(np.linalg.LinAlgError("injected singular matrix")),
+    "ZeroDivisionError": _raise(ZeroDivisionError("injected division by zero")),
+    "MemoryError": _raise(MemoryError("injected out of memory")),
+    "Exception": _raise(Exception("Data formatting error")),  # what Clarabel raises for bad data
+    "PanicException": _raise(PanicException("injected Rust panic")),
+}
+"""Keyed by the exception's type name, which ``info["solver_error"]`` must report."""
+FAULTS = {**STATUS_FAULTS, **ANSWER_FAULTS, **EXCEPTION_FAULTS}
+
+
+class Injector:
+    """Replaces the answers of both online solvers while ``fault`` is set."""
+
+    def __init__(self, mpc, monkeypatch):
+        self.fault = None
+        for solver in filter(None, (mpc._clarabel, mpc._ipm)):
+            monkeypatch.setattr(solver, "solve", self._wrap(solver.solve))
+
+    def _wrap(self, real):
+        def solve(x, **kw):
+            if self.fault is None:
+                return real(x, **kw)
+            return self.fault(lambda: real(x, **kw))
+
+        return solve
+
+
+class Scheduled:
+    """A RobustMPC whose k-th law call runs with ``schedule[k]`` injected; remembers (x_k, law)."""
+
+    def __init__(self, mpc, injector=None, schedule=None):
+        self.mpc, self.injector, self.schedule, self.calls = mpc, injector, schedule or {}, []
+        self.certified_for = mpc.certified_for
+
+    @property
+    def sample_time(self):
+        return self.mpc.sample_time
+
+    def reset(self):
+        self.mpc.reset()
+        self.calls = []
+
+    def law(self, t, x):
+        if self.injector is not None:
+            self.injector.fault = FAULTS.get(self.schedule.get(len(self.calls)))
+        try:
+            law = self.mpc.law(t, x)
+        finally:
+            if self.injector is not None:
+                self.injector.fault = None
+        self.calls.append((np.array(x, dtype=float), law))
+        return law
+
+
+def _mpc(arm, **kw):
+    return RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, sample_time=arm.robust_sample_time, **kw)
+
+
+def _run(arm, ctrl, t_final):
+    return simulate(
+        arm.system, ctrl, arm.x0, t_final, nonlinearity=arm.gamma, Q=arm.Q, R=arm.R, constraints=arm.constraints
+    )
+
+
+def _check_every_applied_gain(arm, calls):
+    """Each applied (X, K, α) passes the full certify at x_k; α_k is non-increasing."""
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    alpha = []
+    for x, law in calls:
+        i = law.info
+        cert = certify(
+            arm.system, arm.constraints, i["X"], law.gain, i["alpha"], arm.tau, Q_half=Qh, R_half=Rh, point=x
+        )
+        assert cert.ok, (i["source"], cert.failures())
+        assert i["certified"]
+        alpha.append(i["alpha"])
+    assert np.all(np.diff(alpha) <= MONOTONE_RTOL * np.array(alpha[:-1]))
+
+
+@pytest.mark.parametrize("solver", ["auto", "clarabel"])
+def test_every_fault_is_survived_and_counted(arm, monkeypatch, solver):
+    """Faults at every other step of a closed loop, each kind once: every one a fallback."""
+    mpc = _mpc(arm, solver=solver, alpha_floor=0.0)
+    names = list(FAULTS)
+    schedule = {2 * j + 1: name for j, name in enumerate(names)}
+    ctrl = Scheduled(mpc, Injector(mpc, monkeypatch), schedule)
+    tr = _run(arm, ctrl, t_final=(2 * len(names) + 1) * arm.robust_sample_time)
+    assert len(ctrl.calls) == 2 * len(names) + 1
+    assert tr.max_constraint <= 1.0 + ROW_TOL
+    _check_every_applied_gain(arm, ctrl.calls)
+    for k, name in schedule.items():
+        info = ctrl.calls[k][1].info
+        assert info["fallback"] and info["source"] == "scaled", name
+        assert info["fallback_reason"] in ("no_answer", "unverified", "solver_error"), name
+        assert np.array_equal(ctrl.calls[k][1].gain, ctrl.calls[k - 1][1].gain), name  # the previous K
+        assert info["level"] == pytest.approx(1.0, abs=LEVEL_TOL)
+        if name in EXCEPTION_FAULTS:
+            assert info["fallback_reason"] == "solver_error" and name in info["solver_error"]
+        else:
+            assert info["solver_error"] is None
+    assert tr.fallbacks >= len(names)
+
+
+@pytest.mark.parametrize("name", list(EXCEPTION_FAULTS))
+def test_a_solver_exception_is_recorded(arm, monkeypatch, name):
+    mpc = _mpc(arm)
+    inj = Injector(mpc, monkeypatch)
+    mpc.law(0.0, arm.x0)
+    inj.fault = FAULTS[name]
+    law = mpc.law(0.125, 0.9 * np.asarray(arm.x0))
+    assert law.info["fallback"] and law.info["fallback_reason"] == "solver_error"
+    assert name in law.info["solver_error"] and law.info["status"] == "solver_error"
+
+
+def test_the_first_solve_raises_solver_error_with_the_cause(arm, monkeypatch):
+    mpc = _mpc(arm)
+    inj = Injector(mpc, monkeypatch)
+    inj.fault = FAULTS["ValueError"]
+    with pytest.raises(SolverError, match="injected bad data") as info:
+        mpc.law(0.0, arm.x0)
+    assert isinstance(info.value.__cause__, ValueError)
+    inj.fault = FAULTS["infeasible"]
+    with pytest.raises(InfeasibleStateError):
+        mpc.law(0.0, arm.x0)
+    inj.fault = FAULTS["max iterations"]
+    with pytest.raises(SolverError, match="user_limit"):
+        mpc.law(0.0, arm.x0)
+
+
+def test_keyboard_interrupt_is_not_swallowed(arm, monkeypatch):
+    mpc = _mpc(arm)
+    inj = Injector(mpc, monkeypatch)
+    mpc.law(0.0, arm.x0)
+    inj.fault = _raise(KeyboardInterrupt())
+    with pytest.raises(KeyboardInterrupt):
+        mpc.law(0.125, 0.9 * np.asarray(arm.x0))
+
+
+def test_a_valid_answer_that_raises_alpha_is_refused(arm, monkeypatch):
+    """(X, Y, 1.5α) is a valid certificate at x_6 (checked), but α_k may not increase (Theorem 3 (i))."""
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    mpc = _mpc(arm)
+    raised = _answer("optimal", fa=lambda a: 1.5 * a)
+    seen = []
+
+    def spy(real):
+        sol = raised(real)
+        seen.append(sol)
+        return sol
+
+    FAULTS["_spy"] = spy
+    try:
+        ctrl = Scheduled(mpc, Injector(mpc, monkeypatch), {6: "_spy"})
+        _run(arm, ctrl, t_final=7.5 * arm.robust_sample_time)
+    finally:
+        del FAULTS["_spy"]
+    x6, law6 = ctrl.calls[6]
+    bad = seen[0]
+    assert certify(arm.system, arm.constraints, bad.X, bad.K, bad.alpha, arm.tau, Q_half=Qh, R_half=Rh, point=x6).ok
+    prev = ctrl.calls[5][1].info["alpha"]
+    assert bad.alpha > prev  # it would raise the bound
+    assert law6.info["alpha"] <= prev and law6.info["fallback_reason"] == "alpha_increase"
+    assert law6.info["source"] == "scaled"
+
+
+@pytest.mark.parametrize("status", ["optimal_inaccurate", "user_limit"])
+def test_a_verified_answer_is_used_whatever_the_status(arm, monkeypatch, status):
+    mpc = _mpc(arm)
+    inj = Injector(mpc, monkeypatch)
+    mpc.law(0.0, arm.x0)
+    inj.fault = _answer(status)
+    law = mpc.law(0.125, 0.9 * np.asarray(arm.x0))
+    assert law.info["source"] == "sdp" and not law.info["fallback"] and law.info["status"] == status
+
+
+# -- the deadline ---------------------------------------------------------------------------
+@pytest.mark.parametrize("solver", ["auto", "clarabel"])
+def test_a_deadline_too_short_for_one_iteration_applies_the_scaled_certificate(arm, solver):
+    mpc = _mpc(arm, deadline=1e-9, solver=solver)
+    ctrl = Scheduled(mpc)
+    tr = _run(arm, ctrl, t_final=1.0)
+    _check_every_applied_gain(arm, ctrl.calls)
+    K0 = ctrl.calls[0][1].gain
+    for (x, law), (_, before) in zip(ctrl.calls[1:], ctrl.calls[:-1], strict=True):
+        i = law.info
+        assert i["source"] == "scaled" and i["fallback_reason"] == "deadline" and i["solver"] is None
+        assert np.array_equal(law.gain, K0)
+        s = float(x @ np.linalg.solve(before.info["X"], x))
+        assert i["alpha"] == pytest.approx(s * before.info["alpha"], rel=1e-12)
+    assert tr.max_constraint <= 1.0 + ROW_TOL
+
+
+def test_a_generous_deadline_changes_nothing(arm):
+    ref = _run(arm, _mpc(arm), t_final=1.0)
+    tr = _run(arm, _mpc(arm, deadline=10.0), t_final=1.0)
+    assert [i["alpha"] for i in tr.step_info] == [i["alpha"] for i in ref.step_info]
+    assert [i["source"] for i in tr.step_info] == ["sdp"] * len(tr.step_info)
+
+
+# -- the acceptance rule ------------------------------------------------------------------
+def _cert(alpha):
+    from lurempc.certify import Certificate
+    from lurempc.control._online import Applied
+
+    c = Certificate(decrease_margin=0.1, row_margin=0.1, shape_margin=1.0, inclusion_margin=0.0)
+    return Applied.make(np.eye(2), np.zeros((1, 2)), alpha, np.eye(2), c)
+
+
+@pytest.mark.parametrize(
+    ("new", "converged", "scaled", "source", "reason"),
+    [
+        (0.5, True, 0.8, "sdp", None),  # the paper's K_k
+        (0.9, True, 0.8, "sdp", None),  # converged, above sα (ε-margins near the floor): still applied
+        (0.7, False, 0.8, "sdp", None),  # stopped early but better than the scaled certificate
+        (0.9, False, 0.8, "scaled", "not_better"),
+        (1.5, True, 0.8, "scaled", "alpha_increase"),  # a valid answer that would raise α
+        (1.0 + 0.5e-9, True, None, "sdp", None),  # within the margin ROW_TOL
+        (1.5, True, None, "previous", "alpha_increase"),  # x_k outside E_{k-1}: nothing else
+        (None, False, 0.8, "scaled", None),
+        (None, False, None, "previous", None),
+    ],
+)
+def test_the_acceptance_rule(new, converged, scaled, source, reason):
+    from lurempc.control._online import choose
+
+    prev = _cert(1.0)
+    best, got_source, got_reason = choose(
+        prev, None if scaled is None else _cert(scaled), None if new is None else _cert(new), converged
+    )
+    assert (got_source, got_reason) == (source, reason)
+    if best is not None:
+        assert best.alpha <= prev.alpha * (1.0 + ROW_TOL)  # α_k non-increasing
