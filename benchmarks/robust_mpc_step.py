@@ -5,21 +5,30 @@ the SDP (33) is solved at every sampling instant x_k by
 
 (a) the naive approach: build the CVXPY problem anew at each step and solve it with
     Clarabel (what a YALMIP-style script does);
-(b) the library's controller, ``RobustMPC.law`` (conic data built once, handed to
-    Clarabel directly; the time includes the independent verification);
-(c) for reference, one CVXPY problem with the state as a DPP parameter, re-solved.
+(b) the library's controller, ``RobustMPC.law``, with its default online solver (the
+    compiled IPM started at the scaled previous certificate; Clarabel if no C compiler
+    exists: the line says which), verification included;
+(c) ``RobustMPC(solver="clarabel").law``: Clarabel on the conic data built once.
 
-The three are timed interleaved, step by step, in the same run, so that machine load
-affects them alike. Steps at which the controller is frozen (α_k below its floor, no
-solve) are left out of the comparison and counted separately.
+They are timed interleaved, step by step and in rotating order, in the same run, so that
+machine load affects them alike; wall time (perf_counter) and CPU time of the thread
+(thread_time: what preemption by other processes does not inflate). The first law of
+each sweep (the Clarabel solve and setup of a run) and the steps at which the controller
+is frozen (α_k below its floor, no solve) are left out. Ratios are naive / approach at
+the same statistic (median, p90).
 
-Run:  python benchmarks/robust_mpc_step.py [--repeats 5]
+Then the deadline mode: ``RobustMPC(deadline=...)`` along the same states, with the
+latency of every call after the first (median, p90, p99, max; wall and CPU), the
+fraction over budget and what was applied.
+
+Run:  python benchmarks/robust_mpc_step.py [--repeats 6] [--deadline-repeats 20]
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections import Counter
 
 import cvxpy as cp
 import numpy as np
@@ -28,7 +37,6 @@ import lurempc as lm
 from lurempc import lmi
 from lurempc.certify import SOLVE_MARGIN
 from lurempc.control.robust_mpc import RobustMPC
-from lurempc.design import sdp
 from lurempc.simulate import simulate
 
 
@@ -66,14 +74,13 @@ def naive_step(arm: lm.examples.FlexibleLinkArm, tau: float, x: np.ndarray) -> f
     return float(a.value)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=5, help="sweeps over the trajectory (default 5)")
-    args = parser.parse_args()
+def _controller(arm: lm.examples.FlexibleLinkArm, **kw: object) -> RobustMPC:
+    return RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, sample_time=arm.robust_sample_time, **kw)  # type: ignore[arg-type]
 
-    arm = lm.examples.flexible_link_arm()
-    tau, T = arm.tau, arm.robust_sample_time
-    mpc = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=tau, sample_time=T)
+
+def closed_loop_states(arm: lm.examples.FlexibleLinkArm) -> tuple[list[np.ndarray], list[bool]]:
+    """The states x_k of the reference closed loop, and whether the controller solved there."""
+    mpc = _controller(arm)
     tr = simulate(
         arm.system, mpc, arm.x0, arm.t_final, nonlinearity=arm.gamma, Q=arm.Q, R=arm.R, constraints=arm.constraints
     )
@@ -83,52 +90,103 @@ def main() -> None:
         f"closed loop: {len(states)} samples, {sum(solved)} solves, {len(states) - sum(solved)} frozen, "
         f"{tr.fallbacks} fallbacks, J(2.5) = {tr.final_cost:.4f}, max row value = {tr.max_constraint:.4f}"
     )
+    return states, solved
 
-    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
-    lp = sdp.build_problem(
-        arm.system, arm.constraints, tau=tau, objective="min_alpha", Q_half=Qh, R_half=Rh, with_point=True
-    )
-    times: dict[str, list[float]] = {"naive": [], "param": [], "library": []}
-    worst_alpha_gap = 0.0
-    for _ in range(args.repeats):
-        mpc.reset()
-        for t, x, keep in zip(tr.law_times, states, solved, strict=True):
-            t0 = time.perf_counter()
-            law = mpc.law(t, x)
-            t_lib = time.perf_counter() - t0
-            if not keep:
-                continue
-            t0 = time.perf_counter()
-            a_naive = naive_step(arm, tau, x)
-            t_naive = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            lp.point.value = x
-            sdp.solve(lp, what="benchmark")
-            sdp.values(lp)
-            t_param = time.perf_counter() - t0
-            times["naive"].append(t_naive)
-            times["param"].append(t_param)
-            times["library"].append(t_lib)
-            if not law.info["fallback"]:
-                worst_alpha_gap = max(worst_alpha_gap, abs(law.info["alpha"] - a_naive) / a_naive)
 
-    print(f"\nper-step time over {len(times['naive'])} solves ({args.repeats} sweeps), milliseconds")
-    print(f"{'approach':<44}{'median':>9}{'p90':>9}{'ratio':>9}")
-    lib_med = np.median(times["library"])
+def _timed(fn: object) -> tuple[float, float, object]:
+    w0, c0 = time.perf_counter(), time.thread_time()
+    out = fn()  # type: ignore[operator]
+    return time.perf_counter() - w0, time.thread_time() - c0, out
+
+
+def time_steps(arm: lm.examples.FlexibleLinkArm, states: list, solved: list, repeats: int) -> dict[str, dict]:
+    """Wall and CPU time of each approach at each solved step after the first, interleaved."""
+    ctrl = {"library": _controller(arm), "clarabel": _controller(arm, solver="clarabel")}
+    rec: dict[str, dict] = {k: {"wall": [], "cpu": [], "alpha": []} for k in ("naive", "library", "clarabel")}
+    for _ in range(repeats):
+        for c in ctrl.values():
+            c.reset()
+        for i, (x, keep) in enumerate(zip(states, solved, strict=True)):
+            order = ["naive", "library", "clarabel"]
+            order = order[i % 3 :] + order[: i % 3]
+            res = {}
+            for k in order:
+                if k == "naive":
+                    if keep and i > 0:
+                        res[k] = _timed(lambda x=x: naive_step(arm, arm.tau, x))
+                else:
+                    w, c, law = _timed(lambda k=k, x=x: ctrl[k].law(0.0, x))
+                    res[k] = (w, c, law.info["alpha"] if law.info["source"] == "sdp" else None)  # type: ignore[attr-defined]
+            if keep and i > 0:
+                for k, (w, c, a) in res.items():
+                    rec[k]["wall"].append(w)
+                    rec[k]["cpu"].append(c)
+                    rec[k]["alpha"].append(a)
+    rec["library"]["backend"] = ctrl["library"].backend_note
+    return rec
+
+
+def report_steps(rec: dict[str, dict], repeats: int) -> None:
     labels = {
         "naive": "(a) naive: rebuild CVXPY problem, Clarabel",
-        "param": "(c) CVXPY parameter re-solve",
-        "library": "(b) RobustMPC.law (direct Clarabel)",
+        "library": f"(b) RobustMPC.law: {rec['library']['backend']}",
+        "clarabel": "(c) RobustMPC.law, solver='clarabel'",
     }
-    for key in ("naive", "param", "library"):
-        v = 1e3 * np.array(times[key])
-        print(f"{labels[key]:<44}{np.median(v):9.2f}{np.percentile(v, 90):9.2f}{np.median(times[key]) / lib_med:9.1f}x")
-    ratio = np.median(times["naive"]) / lib_med
-    p90_ratio = np.percentile(times["naive"], 90) / np.percentile(times["library"], 90)
-    print(
-        f"\nnaive / library: {ratio:.1f}x at the median, {p90_ratio:.1f}x at p90; "
-        f"largest relative difference of alpha_k: {worst_alpha_gap:.1e}"
-    )
+    nv = {c: 1e3 * np.array(rec["naive"][c]) for c in ("wall", "cpu")}
+    print(f"\nper-step time over {len(nv['wall'])} solves ({repeats} sweeps), milliseconds; ratio = (a) / approach")
+    head = f"{'approach':<58}{'wall med':>9}{'p90':>8}{'cpu med':>9}{'p90':>8}"
+    print(head + f"{'x wall med':>11}{'x p90':>7}{'x cpu med':>10}{'x p90':>7}")
+    for key in ("naive", "library", "clarabel"):
+        v = {c: 1e3 * np.array(rec[key][c]) for c in ("wall", "cpu")}
+        stats = [np.median(v["wall"]), np.percentile(v["wall"], 90), np.median(v["cpu"]), np.percentile(v["cpu"], 90)]
+        ratios = [
+            np.median(nv[c]) / np.median(v[c]) if q == "med" else np.percentile(nv[c], 90) / np.percentile(v[c], 90)
+            for c in ("wall", "cpu")
+            for q in ("med", "p90")
+        ]
+        print(
+            f"{labels[key]:<58}{stats[0]:9.3f}{stats[1]:8.3f}{stats[2]:9.3f}{stats[3]:8.3f}"
+            f"{ratios[0]:11.1f}{ratios[1]:7.1f}{ratios[2]:10.1f}{ratios[3]:7.1f}"
+        )
+    ref = np.array(rec["naive"]["alpha"])
+    for key in ("library", "clarabel"):
+        got = np.array([np.nan if a is None else a for a in rec[key]["alpha"]])
+        print(f"largest relative difference of alpha_k, {key} vs naive: {np.nanmax(np.abs(got - ref) / ref):.1e}")
+
+
+def deadline_latency(arm: lm.examples.FlexibleLinkArm, states: list, budgets: list[float], repeats: int) -> None:
+    """Latency of law() in the deadline mode over every call after the first of each sweep."""
+    print(f"\ndeadline mode over {repeats} sweeps of the {len(states)} states, milliseconds (calls after the first)")
+    for budget in budgets:
+        mpc = _controller(arm, deadline=budget)
+        wall, cpu, sources = [], [], Counter()
+        for _ in range(repeats):
+            mpc.reset()
+            for i, x in enumerate(states):
+                w, c, law = _timed(lambda x=x, mpc=mpc: mpc.law(0.0, x))
+                if i > 0:
+                    wall.append(w)
+                    cpu.append(c)
+                    sources[law.info["source"]] += 1  # type: ignore[attr-defined]
+        for name, v in (("wall", 1e3 * np.array(wall)), ("cpu", 1e3 * np.array(cpu))):
+            print(
+                f"budget {1e3 * budget:.2f} ms, {name:4s}: median {np.median(v):.3f}  p90 {np.percentile(v, 90):.3f}  "
+                f"p99 {np.percentile(v, 99):.3f}  max {v.max():.3f}  over budget {np.mean(v > 1e3 * budget):.1%}"
+            )
+        print(f"   applied: {dict(sources)}; online solver {mpc.backend_note}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=6, help="sweeps over the trajectory (default 6)")
+    parser.add_argument("--deadline-repeats", type=int, default=20, help="sweeps in the deadline mode (default 20)")
+    parser.add_argument("--budgets", default="0.2,1.0", help="deadlines in ms, comma-separated (default 0.2,1.0)")
+    args = parser.parse_args()
+    arm = lm.examples.flexible_link_arm()
+    states, solved = closed_loop_states(arm)
+    rec = time_steps(arm, states, solved, args.repeats)
+    report_steps(rec, args.repeats)
+    deadline_latency(arm, states, [1e-3 * float(b) for b in args.budgets.split(",")], args.deadline_repeats)
 
 
 if __name__ == "__main__":

@@ -31,8 +31,9 @@ import numpy as np
 from .._solver import OK_STATUSES
 from .._validation import FloatArray
 from ..certify import ROW_TOL, Certificate, scaled_certificate
+from .base import ControlLaw, as_state
 
-__all__ = ["Applied", "choose", "StepTimer", "TIMING_WINDOW", "CONVERGED_STATUSES"]
+__all__ = ["Applied", "CertifiedLaw", "choose", "state", "StepTimer", "TIMING_WINDOW", "CONVERGED_STATUSES"]
 
 CONVERGED_STATUSES = OK_STATUSES
 """Statuses of a solve that ran to (reduced) tolerance, in CVXPY's words: "optimal" (Clarabel's
@@ -88,6 +89,30 @@ class Applied:
         return self.X, self.K @ self.X, self.alpha
 
 
+@dataclass(frozen=True, eq=False)
+class CertifiedLaw(ControlLaw):
+    """A :class:`ControlLaw` whose gain is the gain of an :class:`Applied` certificate.
+
+    That gain is already a finite, read-only float array that owns its data (checked here),
+    so it is used as it is: no copy and no second check at every step (they cost as much as
+    the rest of the deadline mode's fast path). Anything else goes through ControlLaw's checks.
+    """
+
+    def __post_init__(self) -> None:
+        g = self.gain
+        if not (isinstance(g, np.ndarray) and g.dtype == np.float64 and g.ndim == 2 and not g.flags.writeable) or (
+            g.base is not None or self.input is not None
+        ):
+            super().__post_init__()
+
+
+def state(x: object, n: int) -> FloatArray:
+    """The measured state as a float array (n,): a copy of a finite float array, else checked by as_state."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,) and np.isfinite(x).all():
+        return x.copy()
+    return as_state("x", x, n)  # type: ignore[arg-type]
+
+
 def choose(
     prev: Applied, scaled: Applied | None, new: Applied | None, converged: bool
 ) -> tuple[Applied | None, str, str | None]:
@@ -122,26 +147,34 @@ def _p90(values: deque[float]) -> float:
 
 
 class StepTimer:
-    """Timing estimates of the deadline mode: per iteration of each solver, and verify-and-issue."""
+    """Timing estimates of the deadline mode: per iteration of each solver, and verify-and-issue.
+
+    The percentiles are updated when a time is added, so reading them costs nothing.
+    """
 
     def __init__(self) -> None:
         self._iter: dict[str, deque[float]] = {}
+        self._iter_p90: dict[str, float] = {}
         self._post: deque[float] = deque(maxlen=TIMING_WINDOW)
+        self._post_p90 = 0.0
 
     def add_solve(self, solver: str, elapsed: float, iterations: int) -> None:
         if iterations > 0:
-            self._iter.setdefault(solver, deque(maxlen=TIMING_WINDOW)).append(elapsed / iterations)
+            window = self._iter.setdefault(solver, deque(maxlen=TIMING_WINDOW))
+            window.append(elapsed / iterations)
+            self._iter_p90[solver] = _p90(window)
 
     def add_post(self, elapsed: float) -> None:
         self._post.append(elapsed)
+        self._post_p90 = _p90(self._post)
 
     def iteration(self, solver: str) -> float:
         """The 90th percentile of the solver's time per iteration (0 before any solve)."""
-        return _p90(self._iter.get(solver, deque()))
+        return self._iter_p90.get(solver, 0.0)
 
     def post(self) -> float:
         """The 90th percentile of the time from the end of a solve to the law's return."""
-        return _p90(self._post)
+        return self._post_p90
 
 
 def now() -> float:

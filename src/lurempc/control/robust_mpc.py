@@ -62,8 +62,8 @@ from ..system import LureSystem
 from ._blocks33 import build_blocks
 from ._conic import ConicSolution, Problem33
 from ._ipm33 import IPM33, load_library
-from ._online import CONVERGED_STATUSES, Applied, StepTimer, choose, now
-from .base import ControlLaw, SampleTime, as_state, check_sample_time
+from ._online import CONVERGED_STATUSES, Applied, CertifiedLaw, StepTimer, choose, now, state
+from .base import ControlLaw, SampleTime, check_sample_time
 
 __all__ = ["RobustMPC", "ALPHA_FLOOR_RATIO", "ALPHA_FLOOR_MIN", "SOLVERS"]
 
@@ -282,7 +282,7 @@ class RobustMPC:
             The measured state x(t_k).
         """
         t0 = now()
-        xk = as_state("x", x, self.system.n)
+        xk = state(x, self.system.n)
         prev = self._applied
         if prev is None:
             return self._first(xk, t0)
@@ -298,7 +298,8 @@ class RobustMPC:
         if best is not None:
             self._apply(best)
         law = self._issue(xk, t0, step, source)
-        self._timer.add_post(now() - t_post + step.verify_time)
+        if self.deadline is not None:
+            self._timer.add_post(now() - t_post + step.verify_time)
         return law
 
     # -- state of the controller ------------------------------------------------------
@@ -365,7 +366,8 @@ class RobustMPC:
             step.status, step.reason = "solver_error", "solver_error"
             step.errors.append(f"{name}: {type(exc).__name__}: {exc}")
             return
-        self._timer.add_solve(name, sol.solver_time, sol.iterations)
+        if self.deadline is not None:
+            self._timer.add_solve(name, sol.solver_time, sol.iterations)
         step.status, step.converged = sol.status, sol.status in CONVERGED_STATUSES
         step.iterations += sol.iterations
         step.solver_time += sol.solver_time
@@ -402,7 +404,8 @@ class RobustMPC:
         cand = self._first_certificate(sol, xk)
         T = np.asarray(np.linalg.cholesky(cand.X / cand.alpha), dtype=float)  # cand.X is verified ≻ 0
         self._clarabel.set_preconditioner(T)
-        self._timer.add_solve("clarabel", sol.solver_time, sol.iterations)
+        if self.deadline is not None:
+            self._timer.add_solve("clarabel", sol.solver_time, sol.iterations)
         self._apply(cand)
         if self._ipm is not None:
             self._ipm.set_preconditioner(T)
@@ -480,7 +483,7 @@ class RobustMPC:
             "frozen": self._frozen,
             "wall_time": now() - t0,
         }
-        return ControlLaw(gain=a.K, info=MappingProxyType(info))
+        return CertifiedLaw(gain=a.K, info=MappingProxyType(info))
 
     def __repr__(self) -> str:
         return (
