@@ -4,8 +4,9 @@ Measures, in one run on the paper's robot arm:
 
 * the median wall time of one ``OfflineMPC.law`` call (bisection over N = 15 ellipsoids
   and the gain look-up) on states spread over E_0, in µs;
-* the median wall time of one robust NMPC step (``RobustMPC.law``, an SDP solve) along
-  its closed loop with 0.125 s sampling, excluding the steps where it is frozen; if
+* the median wall time of one robust NMPC step (``RobustMPC.law``, an SDP solve by its
+  default online solver) along its closed loop with 0.125 s sampling, excluding the first
+  law of the run (setup) and the steps where it is frozen; if
   ``RobustMPC`` cannot be imported, one CVXPY re-solve of problem (33) (built once with
   :func:`lurempc.design.sdp.build_problem`, DPP) stands in for it;
 
@@ -55,7 +56,9 @@ def robust_step_times(arm) -> tuple[np.ndarray, str]:
     ctrl = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, sample_time=arm.robust_sample_time)
     tr = simulate(arm.system, ctrl, arm.x0, arm.t_final, nonlinearity=arm.gamma, Q=arm.Q, R=arm.R)
     solved = np.array([info.get("status") != "frozen" for info in tr.step_info])
-    return tr.compute_times[solved], f"RobustMPC.law, {int(solved.sum())} solved steps of {len(solved)}"
+    what = f"RobustMPC.law ({ctrl.backend_note}), {int(solved.sum()) - 1} solved steps after the first of {len(solved)}"
+    solved[0] = False  # the first law of a run: Clarabel and the setup, not an online step
+    return tr.compute_times[solved], what
 
 
 def _cvxpy_stand_in(arm, repeats: int = 20) -> np.ndarray:
