@@ -242,6 +242,11 @@ class IPM33:
         self._F = np.empty_like(self._flat.G)
         self._F0 = np.empty_like(self._flat.h0)
         self._sigma: float | None = None
+        self._args = (  # the C call's arguments: pointers into arrays kept alive by self
+            len(self._sizes), _ptr(self._sizes, ctypes.c_int), len(self._z), _ptr(self._F0, ctypes.c_double),
+            _ptr(self._F, ctypes.c_double), _ptr(self._flat.nz, ctypes.c_ubyte), _ptr(self._c, ctypes.c_double),
+            _ptr(self._z, ctypes.c_double), ctypes.byref(self.settings), ctypes.byref(self._info),
+        )  # fmt: skip
 
     def _set_sigma(self, sigma: float) -> None:
         if self._sigma != sigma:
@@ -274,11 +279,7 @@ class IPM33:
         st.time_limit = 0.0 if time_limit is None else max(float(time_limit), 1e-12)
         st.iter_time = float(iter_time)
         t0 = time.perf_counter()
-        self._lib.ipm_solve(
-            len(self._sizes), _ptr(self._sizes, ctypes.c_int), len(self._z), _ptr(self._F0, ctypes.c_double),
-            _ptr(self._F, ctypes.c_double), _ptr(fl.nz, ctypes.c_ubyte), _ptr(self._c, ctypes.c_double),
-            _ptr(self._z, ctypes.c_double), ctypes.byref(st), ctypes.byref(self._info),
-        )  # fmt: skip
+        self._lib.ipm_solve(*self._args)
         elapsed = time.perf_counter() - t0
         status, detail = IPM_STATUS.get(self._info.status, ("solver_error", "unknown"))
         v = scale * (fl.from_hat @ self._z)

@@ -368,12 +368,14 @@ class RobustMPC:
             return
         if self.deadline is not None:
             self._timer.add_solve(name, sol.solver_time, sol.iterations)
-        step.status, step.converged = sol.status, sol.status in CONVERGED_STATUSES
+        step.status = sol.status
         step.iterations += sol.iterations
         step.solver_time += sol.solver_time
         t1 = now()
-        step.candidate, step.reason = self._verify(sol, xk, step)
+        cand, step.reason = self._verify(sol, xk, step)
         step.verify_time = now() - t1
+        if cand is not None or step.candidate is None:  # keep an earlier solver's verified answer
+            step.candidate, step.converged = cand, sol.status in CONVERGED_STATUSES
 
     def _verify(self, sol: ConicSolution, xk: FloatArray, step: _Step) -> tuple[Applied | None, str | None]:
         """The solver's answer as a verified certificate at x_k, or (None, why not)."""
