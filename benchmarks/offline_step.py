@@ -23,7 +23,7 @@ import numpy as np
 import lurempc as lm
 from lurempc import lmi
 from lurempc.control.offline_mpc import OfflineMPC
-from lurempc.design import sdp
+from lurempc.design import _sdp as sdp
 from lurempc.design.offline import design_offline_table
 from lurempc.simulate import simulate
 
