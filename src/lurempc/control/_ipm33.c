@@ -1,0 +1,589 @@
+/*
+ * Dense primal-dual interior-point method for small LMI problems (part of lurempc)
+ *
+ *     minimise c'z  subject to  F_b(z) = F_b0 + sum_j z_j F_bj  >= 0,  b = 0..nb-1,
+ *
+ * written for the SDP (33) of Theorem 3 (robust LMI-based NMPC) after the exact
+ * preconditioning of lurempc/control/_blocks33.py. Dual: maximise -sum_b tr(F_b0 Z_b)
+ * s.t. sum_b tr(F_bj Z_b) = c_j, Z_b >= 0.
+ *
+ * Infeasible-start path following, HKM direction, Mehrotra predictor-corrector:
+ *   r_P = F(z) - S,   mu = sum_b tr(S_b Z_b) / nu,
+ *   M_ij = sum_b tr(F_bi Z_b F_bj S_b^-1) = sum_b <G_bi, G_bj>,  G_bj = R_b' F_bj Li_b'
+ *          (Z_b = R_b R_b', S_b^-1 = Li_b' Li_b: M is a Gram matrix, symmetric PSD),
+ *   M dz = -c + sum_b tr(F_b. Q_b),  Q_b = s mu S^-1 - C_b - Z r_P S^-1,
+ *   C_b = dZa dSa S^-1 (corrector only),  dS = r_P + sum_j dz_j F_j,
+ *   dZ = sym(s mu S^-1 - Z - C_b - Z dS S^-1).
+ * Step lengths: smallest eigenvalue of Li dS Li' (Householder tridiagonalisation and
+ * Sturm bisection).
+ *
+ * Every iterate after the first full primal step (alpha_P = 1) satisfies F(z) = S > 0
+ * up to rounding: a feasible point of the SDP whatever the final status. The caller
+ * verifies the returned z independently in any case.
+ *
+ * Matrices are dense, symmetric, row-major. Three allocations per call (work space and
+ * the sparse lists of the F_bj), all freed before returning; no global state, so calls
+ * from several threads on separate data are safe.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+typedef struct {
+    int max_iter;
+    double tol_gap;     /* relative duality gap |c'z - d| / (1 + |c'z|) */
+    double tol_pfeas;   /* max |r_P| / (1 + max |F0|) */
+    double tol_dfeas;   /* max |c - A*(Z)| / (1 + max |c|) */
+    double step_frac;   /* fraction of the distance to the boundary, e.g. 0.95 */
+    double time_limit;  /* seconds (CLOCK_MONOTONIC) from entry; <= 0: none. The IPM stops before
+                         * an iteration that would end past it, judged by the longest iteration
+                         * so far (iter_time before the first one is measured) */
+    double init_scale;  /* S0 = Z0 = init_scale * I when no start is given; Z0 = init_scale * I always */
+    int use_start;      /* 1: start from z (S0 = F(z), shifted where it is not safely > 0) */
+    double iter_time;   /* estimate of one iteration's duration (s) used before the first is measured */
+} ipm_settings;
+
+typedef struct {
+    int status;         /* 0 solved, 1 max_iter, 2 time limit, 3 numerical failure, 4 diverging */
+    int iterations;
+    int feasible_since; /* first iteration with r_P <= tol_pfeas (-1: never) */
+    double pobj, dobj, gap, pinf, dinf, mu;
+    double best_feasible_obj; /* c'z of the returned z if it is primal feasible, else inf */
+    double elapsed;     /* seconds spent in ipm_solve */
+} ipm_info;
+
+#define KMAX 64  /* largest block (stack arrays of min_eig); ipm_limits() reports it */
+#define BMAX 256 /* most blocks */
+
+void ipm_limits(int *kmax, int *bmax) { *kmax = KMAX; *bmax = BMAX; }
+
+static double now_s(void) {
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Cholesky A = L L' in place (lower; upper zeroed). 0 on success. */
+static int chol(double *A, int k) {
+    for (int j = 0; j < k; j++) {
+        double d = A[j * k + j];
+        for (int p = 0; p < j; p++) d -= A[j * k + p] * A[j * k + p];
+        if (!(d > 0.0)) return 1;
+        d = sqrt(d);
+        A[j * k + j] = d;
+        for (int i = j + 1; i < k; i++) {
+            double s = A[i * k + j];
+            for (int p = 0; p < j; p++) s -= A[i * k + p] * A[j * k + p];
+            A[i * k + j] = s / d;
+        }
+        for (int i = 0; i < j; i++) A[i * k + j] = 0.0;
+    }
+    return 0;
+}
+
+static void chol_solve(const double *L, int k, double *b) {
+    for (int i = 0; i < k; i++) {
+        double s = b[i];
+        for (int p = 0; p < i; p++) s -= L[i * k + p] * b[p];
+        b[i] = s / L[i * k + i];
+    }
+    for (int i = k - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int p = i + 1; p < k; p++) s -= L[p * k + i] * b[p];
+        b[i] = s / L[i * k + i];
+    }
+}
+
+/* Li = L^-1 (both lower triangular). */
+static void tri_inv(const double *L, int k, double *Li) {
+    memset(Li, 0, sizeof(double) * k * k);
+    for (int j = 0; j < k; j++) {
+        Li[j * k + j] = 1.0 / L[j * k + j];
+        for (int i = j + 1; i < k; i++) {
+            double s = 0.0;
+            for (int p = j; p < i; p++) s -= L[i * k + p] * Li[p * k + j];
+            Li[i * k + j] = s / L[i * k + i];
+        }
+    }
+}
+
+/* C = A B, dense k x k. */
+static void matmul(const double *restrict A, const double *restrict B, double *restrict C, int k) {
+    for (int i = 0; i < k; i++) {
+        double *c = C + i * k;
+        for (int j = 0; j < k; j++) c[j] = 0.0;
+        for (int p = 0; p < k; p++) {
+            double a = A[i * k + p];
+            const double *b = B + p * k;
+            for (int j = 0; j < k; j++) c[j] += a * b[j];
+        }
+    }
+}
+
+/* W = Li A Li' (Li lower triangular, A symmetric), symmetrised. T: k^2 scratch. */
+static void congruence_lower(const double *restrict Li, const double *restrict A, double *restrict W,
+                             double *restrict T, int k) {
+    for (int i = 0; i < k; i++) { /* T = Li A : row i uses Li[i, 0..i] */
+        double *t = T + i * k;
+        for (int j = 0; j < k; j++) t[j] = 0.0;
+        for (int p = 0; p <= i; p++) {
+            double l = Li[i * k + p];
+            const double *a = A + p * k;
+            for (int j = 0; j < k; j++) t[j] += l * a[j];
+        }
+    }
+    for (int i = 0; i < k; i++) /* W = T Li' : W_ij = sum_{p<=j} T_ip Li_jp */
+        for (int j = 0; j <= i; j++) {
+            double s = 0.0, s2 = 0.0;
+            for (int p = 0; p <= j; p++) s += T[i * k + p] * Li[j * k + p];
+            for (int p = 0; p <= i; p++) s2 += T[j * k + p] * Li[i * k + p];
+            W[i * k + j] = W[j * k + i] = 0.5 * (s + s2);
+        }
+}
+
+/* Number of eigenvalues < x of the tridiagonal matrix (d, e) (Sturm sequence). */
+static int sturm_count(const double *d, const double *e, int k, double x) {
+    double q = d[0] - x;
+    int cnt = q < 0.0;
+    for (int i = 1; i < k; i++) {
+        if (q == 0.0) q = 1e-300;
+        q = d[i] - x - e[i - 1] * e[i - 1] / q;
+        cnt += q < 0.0;
+    }
+    return cnt;
+}
+
+/* Householder tridiagonalisation of symmetric A (destroyed, k >= 2): diagonal d, off-diagonal e. */
+static void tridiagonalise(double *A, int k, double *d, double *e) {
+    double v[KMAX], p[KMAX];
+    for (int i = 0; i < k - 2; i++) {
+        int m = k - i - 1; /* length of x = A[i+1:, i] */
+        double nrm = 0.0;
+        for (int r = 0; r < m; r++) nrm += A[(i + 1 + r) * k + i] * A[(i + 1 + r) * k + i];
+        nrm = sqrt(nrm);
+        d[i] = A[i * k + i];
+        if (nrm == 0.0) { e[i] = 0.0; continue; }
+        double x0 = A[(i + 1) * k + i];
+        double alpha = x0 >= 0 ? -nrm : nrm;
+        e[i] = alpha;
+        for (int r = 0; r < m; r++) v[r] = A[(i + 1 + r) * k + i];
+        v[0] -= alpha;
+        double vv = 0.0;
+        for (int r = 0; r < m; r++) vv += v[r] * v[r];
+        if (vv == 0.0) continue;
+        double beta = 2.0 / vv, K = 0.0;
+        for (int r = 0; r < m; r++) {
+            double s = 0.0;
+            const double *row = A + (i + 1 + r) * k + (i + 1);
+            for (int c = 0; c < m; c++) s += row[c] * v[c];
+            p[r] = beta * s;
+            K += v[r] * p[r];
+        }
+        K *= 0.5 * beta;
+        for (int r = 0; r < m; r++) p[r] -= K * v[r];
+        for (int r = 0; r < m; r++) {
+            double *row = A + (i + 1 + r) * k + (i + 1);
+            for (int c = 0; c < m; c++) row[c] -= v[r] * p[c] + p[r] * v[c];
+        }
+    }
+    d[k - 2] = A[(k - 2) * k + k - 2];
+    d[k - 1] = A[(k - 1) * k + k - 1];
+    e[k - 2] = A[(k - 1) * k + k - 2];
+}
+
+/* min(λ_min(A), cap) for symmetric A (destroyed): Householder tridiagonalisation, then
+ * one Sturm count at cap and, only if λ_min < cap, bisection. */
+static double min_eig(double *A, int k, double cap) {
+    if (k == 1) return A[0] < cap ? A[0] : cap;
+    double d[KMAX], e[KMAX];
+    tridiagonalise(A, k, d, e);
+    double lo = INFINITY, hi = -INFINITY;
+    for (int i = 0; i < k; i++) {
+        double r = (i > 0 ? fabs(e[i - 1]) : 0.0) + (i < k - 1 ? fabs(e[i]) : 0.0);
+        if (d[i] - r < lo) lo = d[i] - r;
+        if (d[i] + r > hi) hi = d[i] + r;
+    }
+    if (cap < hi) {
+        if (cap <= lo || sturm_count(d, e, k, cap) == 0) { if (cap <= lo) hi = lo; else return cap; }
+        else hi = cap;
+    }
+    /* relative accuracy 1e-7 on λ_min when it is below a negative cap (a step length), else
+     * 1e-12 of the spectral scale (the starting point's shift) */
+    if (!isfinite(lo) || !isfinite(hi)) return NAN;
+    double scale = fmax(fabs(lo), fabs(hi));
+    double tol = hi < 0.0 ? 1e-7 * fabs(hi) : 1e-12 * (scale > 0 ? scale : 1.0);
+    for (int guard = 0; guard < 200 && hi - lo > tol; guard++) {
+        double mid = 0.5 * (lo + hi);
+        if (sturm_count(d, e, k, mid) >= 1) hi = mid; else lo = mid;
+    }
+    return lo;
+}
+
+/* min(t_max, 1/lcap) with t_max the largest t such that X + t dX >= 0 (Li: inverse Cholesky
+ * factor of X); lcap > 0: step lengths beyond 1/lcap are never needed. work: 2 k^2. */
+static double max_step(const double *Li, const double *dX, int k, double lcap, double *work) {
+    congruence_lower(Li, dX, work, work + k * k, k);
+    double lam = min_eig(work, k, -lcap);
+    if (isnan(lam)) return NAN; /* non-finite data: the caller stops */
+    return lam >= -lcap ? 1.0 / lcap : -1.0 / lam;
+}
+
+/* sum_q x_q y_q with four accumulators (the single-accumulator loop is latency bound). */
+static double dot(const double *restrict x, const double *restrict y, int n) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int q = 0;
+    for (; q + 3 < n; q += 4) {
+        s0 += x[q] * y[q]; s1 += x[q + 1] * y[q + 1]; s2 += x[q + 2] * y[q + 2]; s3 += x[q + 3] * y[q + 3];
+    }
+    for (; q < n; q++) s0 += x[q] * y[q];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* Work space of one call: the block layout, the sparse lists of the F_bj, the iterates. */
+typedef struct {
+    int nb, N, nu, kk, km2;
+    int k[BMAX], off[BMAX], offF[BMAX];
+    const double *F0, *F, *c;
+    const unsigned char *nz;
+    int *sp_start, *sp_idx; /* nonzeros of F_bj: sp_idx/sp_val[sp_start[b*N+j] .. sp_start[b*N+j+1]) */
+    double *sp_val, *mem;
+    double *S, *Z, *Si, *LiS, *RZ, *LiZ, *rP, *dS, *dZ, *dSa, *dZa, *Cr; /* kk each */
+    double *W1, *W2, *W3, *G, *M, *LM, *rhs, *dz, *AZ;
+    double f0max, cmax;
+} work;
+
+#define SP_BEGIN(w, b, j) ((w)->sp_start[(b) * (w)->N + (j)])
+#define SP_END(w, b, j) ((w)->sp_start[(b) * (w)->N + (j) + 1])
+#define NZ(w, b, j) ((w)->nz[(b) * (w)->N + (j)])
+
+/* The layout of the blocks; 1 if a size is out of range. */
+static int layout_init(work *w, int nb, const int *k, int N) {
+    int kmax = 1;
+    w->nb = nb; w->N = N; w->nu = 0; w->kk = 0;
+    for (int b = 0, of = 0; b < nb; b++) {
+        if (k[b] > KMAX || k[b] < 1) return 1;
+        w->k[b] = k[b]; w->off[b] = w->kk; w->offF[b] = of;
+        w->kk += k[b] * k[b]; of += N * k[b] * k[b]; w->nu += k[b];
+        if (k[b] > kmax) kmax = k[b];
+    }
+    w->km2 = kmax * kmax;
+    return 0;
+}
+
+/* The sparse lists of the nonzero entries of every F_bj; 1 if out of memory. */
+static int sparse_init(work *w) {
+    int nb = w->nb, N = w->N, nnz = 0, q = 0;
+    for (int b = 0; b < nb; b++)
+        for (int j = 0; j < N; j++) if (NZ(w, b, j)) {
+            const double *Fj = w->F + w->offF[b] + (size_t)j * w->k[b] * w->k[b];
+            for (int i = 0; i < w->k[b] * w->k[b]; i++) nnz += Fj[i] != 0.0;
+        }
+    w->sp_start = (int *)malloc(sizeof(int) * (size_t)(nb * N + 1 + nnz + 1));
+    w->sp_val = (double *)malloc(sizeof(double) * (size_t)(nnz + 1));
+    if (!w->sp_start || !w->sp_val) return 1;
+    w->sp_idx = w->sp_start + nb * N + 1;
+    for (int b = 0; b < nb; b++)
+        for (int j = 0; j < N; j++) {
+            w->sp_start[b * N + j] = q;
+            if (!NZ(w, b, j)) continue;
+            const double *Fj = w->F + w->offF[b] + (size_t)j * w->k[b] * w->k[b];
+            for (int i = 0; i < w->k[b] * w->k[b]; i++)
+                if (Fj[i] != 0.0) { w->sp_idx[q] = i; w->sp_val[q] = Fj[i]; q++; }
+        }
+    w->sp_start[nb * N] = q;
+    return 0;
+}
+
+/* Allocate and partition the work space; 1 if out of memory. */
+static int memory_init(work *w) {
+    int kk = w->kk, km2 = w->km2, N = w->N;
+    size_t sz = (size_t)12 * kk + (size_t)6 * km2 + (size_t)N * km2 + (size_t)2 * N * N + (size_t)4 * N;
+    w->mem = (double *)calloc(sz, sizeof(double));
+    if (!w->mem) return 1;
+    double **kk_arrays[] = {&w->S, &w->Z, &w->Si, &w->LiS, &w->RZ, &w->LiZ,
+                            &w->rP, &w->dS, &w->dZ, &w->dSa, &w->dZa, &w->Cr};
+    double *p = w->mem;
+    for (int i = 0; i < 12; i++) { *kk_arrays[i] = p; p += kk; }
+    w->W1 = p; w->W2 = p + km2; w->W3 = p + 2 * km2; p += 6 * km2; /* W3: 2 km2, then 2 km2 spare */
+    w->G = p; p += (size_t)N * km2;
+    w->M = p; w->LM = p + N * N; p += 2 * N * N;
+    w->rhs = p; w->dz = p + N; w->AZ = p + 2 * N;
+    w->f0max = 0.0; w->cmax = 0.0;
+    for (int i = 0; i < kk; i++) if (fabs(w->F0[i]) > w->f0max) w->f0max = fabs(w->F0[i]);
+    for (int j = 0; j < N; j++) if (fabs(w->c[j]) > w->cmax) w->cmax = fabs(w->c[j]);
+    return 0;
+}
+
+static void work_free(work *w) {
+    free(w->mem);
+    free(w->sp_start);
+    free(w->sp_val);
+}
+
+/* S_b = F_b0 + sum_j z_j F_bj (from the sparse lists). */
+static void primal_slack(const work *w, const double *z, int b, double *Sb) {
+    memcpy(Sb, w->F0 + w->off[b], sizeof(double) * w->k[b] * w->k[b]);
+    for (int j = 0; j < w->N; j++) {
+        double zj = z[j];
+        for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) Sb[w->sp_idx[q]] += zj * w->sp_val[q];
+    }
+}
+
+/* S0 = F(z0) shifted where not safely > 0 (use_start), else init_scale I; Z0 = init_scale I. */
+static void start_point(work *w, double *z, const ipm_settings *st) {
+    if (!st->use_start) for (int j = 0; j < w->N; j++) z[j] = 0.0;
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb;
+        double *Sb = w->S + w->off[b], *Zb = w->Z + w->off[b];
+        memset(Sb, 0, sizeof(double) * n2);
+        memset(Zb, 0, sizeof(double) * n2);
+        if (st->use_start) {
+            primal_slack(w, z, b, Sb);
+            memcpy(w->W1, Sb, sizeof(double) * n2);
+            double lmin = min_eig(w->W1, kb, INFINITY);
+            double shift = lmin > 1e-3 * st->init_scale ? 0.0 : st->init_scale - lmin;
+            for (int i = 0; i < kb; i++) Sb[i * kb + i] += shift;
+        } else {
+            for (int i = 0; i < kb; i++) Sb[i * kb + i] = st->init_scale;
+        }
+        for (int i = 0; i < kb; i++) Zb[i * kb + i] = st->init_scale;
+    }
+}
+
+typedef struct { double pinf, dinf, mu, pobj, dobj, gap; } measures;
+
+/* r_P = F(z) - S, A*(Z) and the measures of the iterate. */
+static measures residuals(work *w, const double *z) {
+    measures ms = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    for (int j = 0; j < w->N; j++) { w->AZ[j] = 0.0; ms.pobj += w->c[j] * z[j]; }
+    for (int b = 0; b < w->nb; b++) {
+        int n2 = w->k[b] * w->k[b], o = w->off[b];
+        double *r = w->rP + o;
+        const double *Sb = w->S + o, *Zb = w->Z + o, *F0b = w->F0 + o;
+        memcpy(r, F0b, sizeof(double) * n2);
+        for (int j = 0; j < w->N; j++) {
+            double s = 0.0, zj = z[j];
+            for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) {
+                r[w->sp_idx[q]] += zj * w->sp_val[q];
+                s += w->sp_val[q] * Zb[w->sp_idx[q]];
+            }
+            w->AZ[j] += s;
+        }
+        for (int i = 0; i < n2; i++) {
+            r[i] -= Sb[i];
+            if (fabs(r[i]) > ms.pinf) ms.pinf = fabs(r[i]);
+            ms.mu += Sb[i] * Zb[i];
+            ms.dobj -= F0b[i] * Zb[i];
+        }
+    }
+    for (int j = 0; j < w->N; j++) { double d = fabs(w->c[j] - w->AZ[j]); if (d > ms.dinf) ms.dinf = d; }
+    ms.mu /= w->nu; ms.pinf /= 1.0 + w->f0max; ms.dinf /= 1.0 + w->cmax;
+    ms.gap = fabs(ms.pobj - ms.dobj) / (1.0 + fabs(ms.pobj));
+    return ms;
+}
+
+/* S = Ls Ls', LiS = Ls^-1, Si = LiS' LiS; Z = RZ RZ', LiZ = RZ^-1. 1 if S or Z is not > 0. */
+static int factorize(work *w) {
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb, o = w->off[b];
+        memcpy(w->W1, w->S + o, sizeof(double) * n2);
+        if (chol(w->W1, kb)) return 1;
+        tri_inv(w->W1, kb, w->LiS + o);
+        const double *Li = w->LiS + o;
+        double *Sib = w->Si + o;
+        for (int i = 0; i < kb; i++)
+            for (int j = 0; j <= i; j++) {
+                double s = 0.0;
+                for (int p = i; p < kb; p++) s += Li[p * kb + i] * Li[p * kb + j];
+                Sib[i * kb + j] = Sib[j * kb + i] = s;
+            }
+        memcpy(w->RZ + o, w->Z + o, sizeof(double) * n2);
+        if (chol(w->RZ + o, kb)) return 1;
+        tri_inv(w->RZ + o, kb, w->LiZ + o);
+    }
+    return 0;
+}
+
+/* G_j = RZ' F_j LiS' for every nonzero F_bj of block b (into w->G), then M += <G_i, G_j>. */
+static void gram_block(work *w, int b) {
+    int kb = w->k[b], n2 = kb * kb, o = w->off[b], N = w->N, km2 = w->km2;
+    const double *R = w->RZ + o, *Li = w->LiS + o;
+    for (int j = 0; j < N; j++) {
+        if (!NZ(w, b, j)) continue;
+        double *Gj = w->G + (size_t)j * km2, *W1 = w->W1;
+        /* W1 = F_j Li' : W1[a, c] = sum_p F_j[a, p] Li[c, p], p <= c (nonzeros of F_j only) */
+        memset(W1, 0, sizeof(double) * n2);
+        for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) {
+            int a = w->sp_idx[q] / kb, p = w->sp_idx[q] % kb;
+            double f = w->sp_val[q];
+            double *restrict row = W1 + a * kb;
+            for (int cc = p; cc < kb; cc++) row[cc] += f * Li[cc * kb + p];
+        }
+        /* Gj = R' W1 : Gj[a, cc] = sum_{p >= a} R[p, a] W1[p, cc] */
+        for (int a = 0; a < kb; a++) {
+            double *restrict g = Gj + a * kb;
+            for (int cc = 0; cc < kb; cc++) g[cc] = 0.0;
+            for (int p = a; p < kb; p++) {
+                double r = R[p * kb + a];
+                const double *restrict row = W1 + p * kb;
+                for (int cc = 0; cc < kb; cc++) g[cc] += r * row[cc];
+            }
+        }
+    }
+    for (int j = 0; j < N; j++) if (NZ(w, b, j))
+        for (int i = 0; i <= j; i++) if (NZ(w, b, i))
+            w->M[i * N + j] += dot(w->G + (size_t)i * km2, w->G + (size_t)j * km2, n2);
+}
+
+/* The Schur complement M (a Gram matrix) and its Cholesky factor LM; 1 if it fails. */
+static int schur(work *w) {
+    int N = w->N;
+    memset(w->M, 0, sizeof(double) * N * N);
+    for (int b = 0; b < w->nb; b++) gram_block(w, b);
+    for (int i = 0; i < N; i++) for (int j = 0; j < i; j++) w->M[i * N + j] = w->M[j * N + i];
+    memcpy(w->LM, w->M, sizeof(double) * N * N);
+    if (!chol(w->LM, N)) return 0;
+    double dmax = 0.0; /* regularise once, relative to the diagonal */
+    for (int i = 0; i < N; i++) if (w->M[i * N + i] > dmax) dmax = w->M[i * N + i];
+    memcpy(w->LM, w->M, sizeof(double) * N * N);
+    for (int i = 0; i < N; i++) w->LM[i * N + i] += 1e-14 * dmax;
+    return chol(w->LM, N);
+}
+
+/* rhs = -c + sum_b tr(F_b. Q_b), Q_b = sig mu S^-1 - Z r_P S^-1 (- C_b in the corrector). */
+static void right_hand_side(work *w, int pass, double sig_mu, int rp_zero) {
+    for (int j = 0; j < w->N; j++) w->rhs[j] = -w->c[j];
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb, o = w->off[b];
+        const double *Sib = w->Si + o;
+        double *Q = w->W2;
+        for (int i = 0; i < n2; i++) Q[i] = sig_mu * Sib[i];
+        if (!rp_zero) {
+            matmul(w->Z + o, w->rP + o, w->W1, kb);
+            matmul(w->W1, Sib, w->W3, kb);
+            for (int i = 0; i < n2; i++) Q[i] -= w->W3[i];
+        }
+        if (pass == 1) { /* corrector C_b = dZa dSa S^-1, kept for dZ */
+            matmul(w->dZa + o, w->dSa + o, w->W1, kb);
+            matmul(w->W1, Sib, w->Cr + o, kb);
+            for (int i = 0; i < n2; i++) Q[i] -= w->Cr[o + i];
+        }
+        for (int i = 0; i < kb; i++) /* tr(F Q) = tr(F sym(Q)) for symmetric F */
+            for (int j = 0; j < i; j++) Q[i * kb + j] = Q[j * kb + i] = 0.5 * (Q[i * kb + j] + Q[j * kb + i]);
+        for (int j = 0; j < w->N; j++) {
+            double acc = 0.0;
+            for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) acc += w->sp_val[q] * Q[w->sp_idx[q]];
+            w->rhs[j] += acc;
+        }
+    }
+}
+
+/* dz, dS = r_P + sum dz_j F_j, dZ = sym(sig mu S^-1 - Z - Z dS S^-1 (- C_b)) of one pass, and the
+ * largest feasible step lengths (capped at 1/lcap); 1 if a step length is not a number. */
+static int direction(work *w, int pass, double sig_mu, double lcap, double *tp, double *td) {
+    memcpy(w->dz, w->rhs, sizeof(double) * w->N);
+    chol_solve(w->LM, w->N, w->dz);
+    *tp = INFINITY; *td = INFINITY;
+    for (int b = 0; b < w->nb; b++) {
+        int kb = w->k[b], n2 = kb * kb, o = w->off[b];
+        double *dSb = (pass == 0 ? w->dSa : w->dS) + o, *dZb = (pass == 0 ? w->dZa : w->dZ) + o, *W2 = w->W2;
+        const double *Sib = w->Si + o, *Zb = w->Z + o;
+        memcpy(dSb, w->rP + o, sizeof(double) * n2);
+        for (int j = 0; j < w->N; j++) {
+            double dj = w->dz[j];
+            for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) dSb[w->sp_idx[q]] += dj * w->sp_val[q];
+        }
+        matmul(Zb, dSb, w->W1, kb);
+        matmul(w->W1, Sib, W2, kb);
+        for (int i = 0; i < n2; i++) W2[i] = sig_mu * Sib[i] - Zb[i] - W2[i];
+        if (pass == 1) for (int i = 0; i < n2; i++) W2[i] -= w->Cr[o + i];
+        for (int i = 0; i < kb; i++)
+            for (int j = 0; j <= i; j++) dZb[i * kb + j] = dZb[j * kb + i] = 0.5 * (W2[i * kb + j] + W2[j * kb + i]);
+        double t = max_step(w->LiS + o, dSb, kb, lcap, w->W3);
+        if (t < *tp) *tp = t;
+        t = max_step(w->LiZ + o, dZb, kb, lcap, w->W3);
+        if (t < *td) *td = t;
+        if (isnan(*tp) || isnan(*td) || isnan(t)) return 1;
+    }
+    return 0;
+}
+
+/* Mehrotra's centring sigma = (mu_affine / mu)^3 from the predictor's step lengths. */
+static double centring(const work *w, double tp, double td, double mu) {
+    double ap = tp < 1.0 ? tp : 1.0, ad = td < 1.0 ? td : 1.0, mua = 0.0;
+    for (int i = 0; i < w->kk; i++) mua += (w->S[i] + ap * w->dSa[i]) * (w->Z[i] + ad * w->dZa[i]);
+    mua /= w->nu;
+    double ratio = mua / mu;
+    if (ratio < 0.0) ratio = 0.0;
+    if (ratio > 1.0) ratio = 1.0;
+    return ratio * ratio * ratio;
+}
+
+/* Predictor, corrector and the step; 1 on a numerical failure. */
+static int iterate(work *w, double *z, const measures *ms, const ipm_settings *st) {
+    if (factorize(w) || schur(w)) return 1;
+    int rp_zero = ms->pinf == 0.0;
+    double tp, td;
+    right_hand_side(w, 0, 0.0, rp_zero);
+    if (direction(w, 0, 0.0, 1.0, &tp, &td)) return 1; /* predictor: steps are capped at 1 */
+    double sig_mu = centring(w, tp, td, ms->mu) * ms->mu;
+    right_hand_side(w, 1, sig_mu, rp_zero);
+    if (direction(w, 1, sig_mu, st->step_frac, &tp, &td)) return 1;
+    double alp = st->step_frac * tp, ald = st->step_frac * td;
+    if (alp > 1.0) alp = 1.0;
+    if (ald > 1.0) ald = 1.0;
+    for (int j = 0; j < w->N; j++) z[j] += alp * w->dz[j];
+    for (int i = 0; i < w->kk; i++) { w->S[i] += alp * w->dS[i]; w->Z[i] += ald * w->dZ[i]; }
+    if (alp == 1.0) /* full primal step: S = F(z) exactly, r_P = 0 from now on */
+        for (int b = 0; b < w->nb; b++) primal_slack(w, z, b, w->S + w->off[b]);
+    return 0;
+}
+
+/* Record the measures; the status to stop with, or -1 to go on. */
+static int stop_status(const work *w, const measures *ms, int it, const ipm_settings *st, ipm_info *info) {
+    int feasible = ms->pinf <= st->tol_pfeas;
+    info->pobj = ms->pobj; info->dobj = ms->dobj; info->gap = ms->gap; info->pinf = ms->pinf;
+    info->dinf = ms->dinf; info->mu = ms->mu; info->iterations = it;
+    if (feasible && info->feasible_since < 0) info->feasible_since = it;
+    info->best_feasible_obj = feasible ? ms->pobj : INFINITY;
+    if (!isfinite(ms->mu) || !isfinite(ms->pobj) || !isfinite(ms->gap)) return 3;
+    if (ms->gap <= st->tol_gap && feasible && ms->dinf <= st->tol_dfeas) return 0;
+    if (ms->mu > 1e12 * (1.0 + st->init_scale) || fabs(ms->pobj) > 1e12 * (1.0 + fabs(ms->dobj) + w->f0max))
+        return 4; /* diverging: (33) is probably infeasible at this state */
+    if (it == st->max_iter) return 1;
+    return -1;
+}
+
+/*
+ * nb blocks of sizes k[b]; N variables; F0: concatenated k_b^2 constants; F: for each
+ * block the N matrices (k_b^2 each), block after block; nz[b*N + j] != 0 iff F_bj != 0.
+ * z: start (if use_start) and result. Returns info->status.
+ */
+int ipm_solve(int nb, const int *k, int N, const double *F0, const double *F, const unsigned char *nz,
+              const double *c, double *z, const ipm_settings *st, ipm_info *info) {
+    double t_start = now_s(), t_last = t_start, t_iter = st->iter_time > 0.0 ? st->iter_time : 0.0;
+    work w;
+    memset(&w, 0, sizeof(w));
+    info->status = 3; info->iterations = 0; info->feasible_since = -1; info->best_feasible_obj = INFINITY;
+    info->elapsed = 0.0;
+    if (nb > BMAX || nb < 1 || N < 1 || layout_init(&w, nb, k, N)) return 3;
+    w.F0 = F0; w.F = F; w.c = c; w.nz = nz;
+    if (sparse_init(&w) || memory_init(&w)) { work_free(&w); return 3; }
+    start_point(&w, z, st);
+    for (int it = 0; it <= st->max_iter; it++) {
+        measures ms = residuals(&w, z);
+        int status = stop_status(&w, &ms, it, st, info);
+        if (status < 0 && st->time_limit > 0.0) { /* stop if the next iteration would end past the limit */
+            double t_now = now_s();
+            if (it > 0 && t_now - t_last > t_iter) t_iter = t_now - t_last; /* the longest so far */
+            t_last = t_now;
+            if (t_now - t_start + t_iter > st->time_limit) status = 2;
+        }
+        if (status < 0 && iterate(&w, z, &ms, st)) status = 3;
+        if (status >= 0) { info->status = status; break; }
+    }
+    work_free(&w);
+    info->elapsed = now_s() - t_start;
+    return info->status;
+}
