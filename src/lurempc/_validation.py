@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from typing import Any
 
@@ -32,28 +31,36 @@ PSD_RTOL = 1e-12
 
 def as_float_array(name: str, value: ArrayLike, *, allow_inf: bool = False) -> FloatArray:
     """A real float array with finite entries (+inf too if ``allow_inf``); a typed error names ``name``."""
-    if value is None or isinstance(value, str | bytes | dict):
-        raise DimensionError(f"{name} must be a numeric array, got {type(value).__name__}")
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("error", np.exceptions.ComplexWarning)
-            raw = np.asarray(value)
-            if np.iscomplexobj(raw):
-                raise ArgumentError(f"{name} must be real, got complex entries")
-            arr = np.array(raw, dtype=float)
-    except (TypeError, ValueError, np.exceptions.ComplexWarning, OverflowError) as exc:
-        if isinstance(exc, ArgumentError):
-            raise
-        raise DimensionError(
-            f"{name} must be a numeric array (real numbers, not ragged), got {type(value).__name__}"
-        ) from exc
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        arr = value.copy()  # the fast path of the online steps: already real floats
+    else:
+        arr = _convert(name, value)
     if arr.size > MAX_ARRAY_ENTRIES:
         raise DimensionError(f"{name} has {arr.size} entries, more than the limit {MAX_ARRAY_ENTRIES}")
+    if np.isfinite(arr).all():
+        return arr
     bad = ~np.isfinite(arr) & ~(np.isposinf(arr) if allow_inf else False)
     if np.any(bad):
         allowed = "no NaN or -inf" if allow_inf else "no NaN or inf"
         raise ArgumentError(f"{name} must have finite entries ({allowed}); got {arr!r:.200}")
     return arr
+
+
+def _convert(name: str, value: ArrayLike) -> FloatArray:
+    """``np.array(value, dtype=float)`` refusing strings, complex numbers and ragged nesting."""
+    if value is None or isinstance(value, str | bytes | dict):
+        raise DimensionError(f"{name} must be a numeric array, got {type(value).__name__}")
+    try:
+        raw = np.asarray(value)
+        if np.iscomplexobj(raw):
+            raise ArgumentError(f"{name} must be real, got complex entries")
+        return np.array(raw, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        if isinstance(exc, ArgumentError):
+            raise
+        raise DimensionError(
+            f"{name} must be a numeric array (real numbers, not ragged), got {type(value).__name__}"
+        ) from exc
 
 
 def as_matrix(name: str, value: ArrayLike, shape: tuple[int | None, int | None]) -> FloatArray:
