@@ -1,4 +1,4 @@
-"""QIH-NMPC on the exact model (SPEC §5) with Theorem 2's terminal ingredients (SPEC §4)."""
+"""QIH-NMPC on the exact model (Sec. 5, eq. 19–21) with Theorem 2's terminal ingredients (Sec. 4)."""
 
 from __future__ import annotations
 
@@ -13,10 +13,14 @@ from scipy.integrate import solve_ivp
 pytest.importorskip("casadi")
 
 import lurempc as lm  # noqa: E402
+from lurempc import _cache  # noqa: E402
 from lurempc.control import _qih_ocp  # noqa: E402
 from lurempc.control.qih_nmpc import QIHNMPC  # noqa: E402
 from lurempc.errors import InfeasibleError, MissingDependencyError, SectorError  # noqa: E402
 from lurempc.simulate import simulate  # noqa: E402
+
+HAS_CC = _cache.c_compiler() is not None
+needs_cc = pytest.mark.skipif(not HAS_CC, reason="no C compiler")
 
 PREDICTION_ATOL = 1e-5
 """RK4 (4 substeps of 6.25 ms) vs DOP853 at rtol 1e-11 over T_p = 2 s; measured 1.2e-6."""
@@ -26,10 +30,16 @@ TERMINAL_TOL = 1e-6
 """Slack on x_NᵀPx_N ≤ α, and on x_NᵀPx_N = α when the constraint binds (IPOPT stays ~1e-7 inside)."""
 CONSTRAINT_TOL = 1e-9
 """Slack on the row values c_iᵀx + d_iᵀu ≤ 1 along a simulated run (rounding only)."""
-CLOSED_LOOP_ATOL = 1e-6
+SAME_LOOP_ATOL = 1e-7
+"""Closed loops of different solver options (tolerance 1e-8) on a common grid; measured 1.7e-8 over 2.5 s."""
 MODEL_ATOL = 1e-7  # predict() and the NLP's states: the same RK4, the NLP solved to 1e-8
 SAME_MODEL_ATOL = 1e-8  # the same model given two ways gives the same first input (solver tolerance)
-"""Closed loops of different solvers (tolerance 1e-8) on a common grid; measured 3e-8."""
+REPRODUCE_J = 1.458823457536739
+REPRODUCE_U_MAX = 1.0207889183393926
+"""J(2.5) and max|u| of the paper's closed loop by the code before the structured derivatives
+(``lurempc reproduce``'s QIH-NMPC: solver="auto", JIT; IPOPT alone gave J = 1.4588234575381)."""
+REPRODUCE_RTOL = 1e-8
+"""Relative agreement with REPRODUCE_*: solver tolerance 1e-8; measured 6e-16 (J) and 5e-16 (max|u|)."""
 
 ZERO = lambda z: 0.0 * z  # noqa: E731  - a sector member the model does not know
 MISMATCH_X0 = np.array([-0.9, 2.4, -0.9, -3.4])
@@ -38,12 +48,12 @@ BINDING_X0 = np.array([0.0, 6.55, 0.0, -6.55])
 """x'Px = 8.64 > α = 5, feasible for T_p = 0.25 s (up to 6.559 along this direction)."""
 
 
-def _qih(arm, terminal, *, horizon=None, **kw):
+def _qih(arm, terminal, *, horizon=None, Q=None, **kw):
     return QIHNMPC(
         arm.system,
         arm.gamma,
         arm.constraints,
-        arm.Q,
+        arm.Q if Q is None else Q,
         arm.R,
         terminal,
         horizon=arm.qih_horizon if horizon is None else horizon,
@@ -67,8 +77,15 @@ def _run(arm, controller, x0=None, t_final=None, nonlinearity=None):
 
 @pytest.fixture(scope="module")
 def qih(arm, arm_terminal):
-    """The paper's QIH-NMPC (T_p = 2 s, 80 intervals of 0.025 s), default solver, no JIT."""
-    return _qih(arm, arm_terminal)
+    """The paper's QIH-NMPC (T_p = 2 s, 80 intervals of 0.025 s) with the library's defaults
+    (compiled and cached when a C compiler is there)."""
+    return _qih(arm, arm_terminal, jit=None)
+
+
+@pytest.fixture(scope="module")
+def ipopt_loop(arm, arm_terminal):
+    """The first 0.5 s of the paper's closed loop by IPOPT alone on uncompiled functions."""
+    return _run(arm, _qih(arm, arm_terminal, solver="ipopt"), t_final=0.5)
 
 
 @pytest.fixture(scope="module")
@@ -180,23 +197,33 @@ def test_exact_model_cost_bounded_by_first_value(nominal):
     assert nominal.cost[-1] <= nominal.step_info[0]["cost"] * (1.0 + COST_RTOL)
 
 
-@pytest.mark.parametrize("solver", ["ipopt", "sqp"])
-def test_closed_loop_independent_of_solver(arm, arm_terminal, nominal, solver):
-    run = _run(arm, _qih(arm, arm_terminal, solver=solver), t_final=1.0)
-    grid = np.linspace(0.0, 1.0, 41)
-    np.testing.assert_allclose(run.sample(grid), nominal.sample(grid), atol=CLOSED_LOOP_ATOL)
-    assert run.fallbacks == 0
-    assert all(i["solver"].startswith(("ipopt", "sqpmethod")) for i in run.step_info)
+def test_the_reproduced_closed_loop_is_kept(nominal):
+    """``lurempc reproduce``'s QIH-NMPC: J(2.5) = 1.4588, max|u| = 1.021, no fallback."""
+    assert nominal.final_cost == pytest.approx(REPRODUCE_J, rel=REPRODUCE_RTOL)
+    assert float(np.abs(nominal.u).max()) == pytest.approx(REPRODUCE_U_MAX, rel=REPRODUCE_RTOL)
+    assert nominal.fallbacks == 0 and not any(i["retried"] for i in nominal.step_info)
 
 
-@pytest.mark.skipif(_qih_ocp.c_compiler() is None, reason="no C compiler for CasADi's JIT")
-def test_jit_closed_loop_matches(arm, arm_terminal, nominal):
-    mpc = _qih(arm, arm_terminal, jit=None)
-    assert mpc.jit
-    run = _run(arm, mpc)
-    grid = np.linspace(0.0, arm.t_final, 101)
-    np.testing.assert_allclose(run.sample(grid), nominal.sample(grid), atol=CLOSED_LOOP_ATOL)
-    assert {i["solver"] for i in run.step_info[1:]} == {"sqpmethod+qrqp (jit)"}
+OPTIONS = [("auto", False), ("sqp", False), ("auto", None), ("sqp", None), ("ipopt", None)]
+
+
+@pytest.mark.parametrize("solver, jit", OPTIONS, ids=[f"{s}-jit={j}" for s, j in OPTIONS])
+def test_every_option_gives_the_same_closed_loop(arm, arm_terminal, ipopt_loop, solver, jit):
+    if jit is None and not HAS_CC:
+        pytest.skip("no C compiler: jit=None is jit=False")
+    mpc = _qih(arm, arm_terminal, solver=solver, jit=jit)
+    assert mpc.jit is (jit is None)
+    run = _run(arm, mpc, t_final=0.5)
+    grid = np.linspace(0.0, 0.5, 41)
+    np.testing.assert_allclose(run.sample(grid), ipopt_loop.sample(grid), atol=SAME_LOOP_ATOL)
+    assert run.fallbacks == 0 and not any(i["retried"] for i in run.step_info)
+    warm = {i["solver"] for i in run.step_info[1:]}
+    assert warm == {("ipopt" if solver == "ipopt" else "sqpmethod+qrqp") + (" (jit)" if mpc.jit else "")}
+
+
+def test_the_default_loop_matches_ipopt(ipopt_loop, nominal):
+    grid = np.linspace(0.0, 0.5, 41)
+    np.testing.assert_allclose(nominal.sample(grid), ipopt_loop.sample(grid), atol=SAME_LOOP_ATOL)
 
 
 # -- the nominal-model caveat ------------------------------------------------------------
@@ -302,7 +329,7 @@ def test_argument_checks(arm, arm_terminal):
 
 
 def test_jit_without_compiler_falls_back(arm, arm_terminal, monkeypatch):
-    monkeypatch.setattr(_qih_ocp, "c_compiler", lambda: None)
+    monkeypatch.setattr(_cache, "c_compiler", lambda: None)
     with pytest.warns(RuntimeWarning, match="no C compiler"):
         mpc = _qih(arm, arm_terminal, horizon=0.05, jit=True)
     assert mpc.jit is False
@@ -337,19 +364,58 @@ def test_reset_forgets_the_warm_start(arm, qih):
 
 def test_terminal_for_other_data_is_refused(arm, arm_terminal):
     """Lemma 2 (iii) needs (26)-(27) for the controller's own Q and R."""
-    with pytest.raises(lm.VerificationError, match="terminal"):
-        QIHNMPC(
-            arm.system,
-            arm.gamma,
-            arm.constraints,
-            100.0 * arm.Q,
-            arm.R,
-            arm_terminal,
-            horizon=0.25,
-            sample_time=arm.qih_sample_time,
-        )
+    with pytest.raises(lm.PlantMismatchError, match="another Q"):
+        _qih(arm, arm_terminal, Q=100.0 * arm.Q, horizon=0.25)
+    bare = SimpleNamespace(P=arm_terminal.P, alpha=arm_terminal.alpha, K=arm_terminal.K, tau=arm_terminal.tau)
+    with pytest.raises(lm.VerificationError, match="terminal"):  # not a FeedbackDesign: the LMIs decide
+        _qih(arm, bare, Q=100.0 * arm.Q, horizon=0.25)
     with pytest.raises(TypeError, match="check_terminal=False"):
         _qih(arm, SimpleNamespace(P=arm_terminal.P, alpha=arm_terminal.alpha), horizon=0.25)
+
+
+def test_terminal_for_another_plant_names_what_differs(arm, arm_terminal):
+    s = arm.system
+    other = lm.LureSystem(1.01 * s.A, s.B, s.G, s.H, beta=s.beta)
+    with pytest.raises(lm.PlantMismatchError, match="the plant's A"):
+        QIHNMPC(other, arm.gamma, arm.constraints, arm.Q, arm.R, arm_terminal, horizon=0.05, sample_time=0.025)
+
+
+def test_theorem_1_design_is_not_a_terminal(arm, arm_linear):
+    with pytest.raises(lm.ArgumentTypeError, match="design_terminal_region"):
+        _qih(arm, arm_linear, horizon=0.05)
+
+
+def test_a_loaded_design_is_a_terminal(arm, arm_terminal, qih, tmp_path):
+    path = arm_terminal.save(tmp_path / "terminal.json")
+    loaded = lm.FeedbackDesign.load(path, system=arm.system, constraints=arm.constraints)
+    mpc = _qih(arm, loaded, jit=False)
+    qih.reset()
+    np.testing.assert_allclose(mpc.law(0.0, arm.x0).input, qih.law(0.0, arm.x0).input, atol=SAME_MODEL_ATOL)
+
+
+# -- a plant whose sector holds on a range only ------------------------------------------------
+PENDULUM_GAMMA = lm.IdentityMinusSin(z_max=1.2)
+"""θ − sin θ: in the sector [0, 1 − sin(1.2)/1.2] = [0, 0.2233] on |θ| ≤ 1.2 only."""
+
+
+def _pendulum(z_max):
+    """θ'' = −sin θ − 0.5 θ' + u as x' = A x + G (θ − sin θ) + B u, x = (θ, θ')."""
+    A, B = [[0.0, 1.0], [-1.0, -0.5]], [[0.0], [1.0]]
+    return lm.LureSystem(A, B, B, [[1.0, 0.0]], beta=PENDULUM_GAMMA.beta, z_max=z_max)
+
+
+def test_the_model_is_checked_on_the_plant_range():
+    system, cons = _pendulum(1.2), lm.Constraints.box(2, 1, x_max=[None, 2.0], u_max=2.0)
+    Q, R = np.eye(2), np.eye(1)
+    term = lm.design_terminal_region(system, cons, Q, R, tau=17.0, alpha_max=10.0)
+    mpc = QIHNMPC(system, PENDULUM_GAMMA, cons, Q, R, term, horizon=1.0, sample_time=0.1, jit=False)
+    run = simulate(system, mpc, [1.0, 0.0], 2.0, nonlinearity=PENDULUM_GAMMA, Q=Q, R=R, constraints=cons)
+    assert run.fallbacks == 0 and run.max_constraint <= 1.0 + CONSTRAINT_TOL
+    assert np.abs(run.x[:, 0]).max() <= 1.2  # inside the range where the model's sector holds
+    assert run.cost[-1] <= run.step_info[0]["cost"] * (1.0 + COST_RTOL)  # J(∞) ≤ V(x0), exact model
+    assert run.x[-1] @ term.P @ run.x[-1] < term.alpha  # in the terminal region by t = 2 s
+    with pytest.raises(SectorError, match=r"range \|z\| <= \[10.0\].*z_max"):  # no range: |z| <= 10 is checked
+        QIHNMPC(_pendulum(None), PENDULUM_GAMMA, cons, Q, R, term, horizon=1.0, sample_time=0.1, check_terminal=False)
 
 
 CLIP_TOL = 1e-6  # IPOPT/SQP bound violations are of the order of their tolerance (1e-8)

@@ -1,4 +1,4 @@
-"""The optimal control problem (19)–(20) of QIH-NMPC as a CasADi NLP (internal).
+"""The optimal control problem (19)–(20) of QIH-NMPC: transcription, model and bounds (internal).
 
 Multiple shooting on the sampling grid t_k + jδ, j = 0..N (δ = T_p / N): the decision
 vector is w = [x_0, u_0, x_1, u_1, ..., x_{N-1}, u_{N-1}, x_N], the input is constant on
@@ -12,30 +12,38 @@ x_0 is fixed to the measured state by its bounds. Rows c_iᵀx + d_iᵀu ≤ 1 w
 non-zero coefficient become bounds on w; the others are constraints g(w) at every node
 (at x_N only the rows without input). The terminal constraint x_NᵀPx_N ≤ α closes g.
 
-CasADi is imported here (by :func:`require_casadi`, on first use) and, for the symbolic
-forms of the library's sector functions, in :mod:`lurempc.nonlinearities`.
+This module holds what needs no NLP solver: the prediction model, the layout of w and g,
+the bounds and the RK4 step. The NLP's functions and derivatives are built in
+:mod:`._qih_derivatives`, compiled and cached in :mod:`._qih_compiled` and handed to
+the solvers in :mod:`._qih_solvers`.
+
+CasADi is imported here on first use (:func:`require_casadi`); the three modules above
+import it when they are loaded, which :mod:`.qih_nmpc` does only after
+:func:`require_casadi`; and :mod:`lurempc.nonlinearities` imports it for the symbolic
+forms of its sector functions.
 """
 
 from __future__ import annotations
 
-import shutil
 import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .._validation import FloatArray
 from ..constraints import Constraints
 from ..errors import ArgumentError, ArgumentTypeError, MissingDependencyError, SectorError
+from ..sector_check import DEFAULT_Z_RANGE, check_sector
 from ..system import LureSystem
 
 ca: Any = None  # the casadi module, imported on first use by require_casadi()
 
-SECTOR_TOL = 1e-9
-"""Slack allowed in the sector check (β z − γ) γ ≥ 0 of the prediction model."""
 SYMBOLIC_RTOL = 1e-9
-"""Agreement required between a model's symbolic form and its numeric values."""
+"""Agreement required between a model's symbolic form and its numeric values (rounding only)."""
+AGREEMENT_POINTS = 41
+"""Points of the model's range at which the symbolic and the numeric γ are compared."""
 DUAL_ZERO = 1e-7
 """Multipliers below this (relative) are treated as inactive when warm-starting the SQP."""
 INFEASIBLE_STATUSES = frozenset(
@@ -57,25 +65,27 @@ def require_casadi() -> Any:
     return ca
 
 
-def c_compiler() -> str | None:
-    """The first C compiler found on PATH (for CasADi's JIT), or None."""
-    for name in ("gcc", "clang", "cc"):
-        if shutil.which(name):
-            return name
-    return None
+def model_range(system: LureSystem) -> tuple[FloatArray, FloatArray]:
+    """The box of z = Hx on which the prediction model is checked: |z_i| ≤ z_max[i] where finite.
+
+    Elsewhere :data:`~lurempc.sector_check.DEFAULT_Z_RANGE`. Every certificate keeps the
+    rows |(Hx)_i| ≤ z_max[i], so γ outside the plant's range is never used by Theorem 2.
+    """
+    hi = np.where(np.isfinite(system.z_max), system.z_max, DEFAULT_Z_RANGE[1])
+    return -hi, hi
 
 
-def symbolic_model(nonlinearity: Any, beta: FloatArray) -> Any:
+def symbolic_model(nonlinearity: Any, system: LureSystem) -> Any:
     """γ as a CasADi function z (p,) ↦ γ(z) (p,), checked against its numeric values.
 
     Uses ``nonlinearity.symbolic(z)`` if it is implemented, otherwise calls
     ``nonlinearity(z)`` on a CasADi symbol (numpy ufuncs such as ``np.sin``, ``np.tanh``,
-    ``np.maximum`` dispatch to CasADi). The result must agree with the numeric γ and
-    lie in the sector [0, β z] on a grid of z, because Theorem 2's terminal ingredients
-    assume it does.
+    ``np.maximum`` dispatch to CasADi). The result must agree with the numeric γ, and γ
+    must lie in the sector [0, β z] on the plant's range (:func:`model_range`), because
+    Theorem 2's terminal ingredients assume it does.
     """
     require_casadi()
-    p = int(beta.shape[0])
+    p = system.p
     if not getattr(nonlinearity, "static", True):
         raise ArgumentTypeError(
             f"{nonlinearity!r} depends on time or on the state (static=False) and cannot be a "
@@ -84,6 +94,14 @@ def symbolic_model(nonlinearity: Any, beta: FloatArray) -> Any:
     if not callable(nonlinearity):
         raise SectorError(f"nonlinearity must be callable as gamma(z), got {type(nonlinearity).__name__}")
     z = ca.SX.sym("z", p)
+    gamma = ca.Function("gamma", [z], [_expression(nonlinearity, z, p)])
+    _check_agreement(nonlinearity, gamma, system)
+    _check_sector(nonlinearity, system)
+    return gamma
+
+
+def _expression(nonlinearity: Any, z: Any, p: int) -> Any:
+    """γ(z) as an SX column: ``symbolic(z)`` if implemented, else γ called on the symbol."""
     expr = None
     symbolic = getattr(nonlinearity, "symbolic", None)
     if symbolic is not None:
@@ -96,7 +114,7 @@ def symbolic_model(nonlinearity: Any, beta: FloatArray) -> Any:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", FutureWarning)  # casadi's legacy-numpy notice
                 expr = nonlinearity(z)
-        expr = _as_column(expr, p)
+        return _as_column(expr, p)
     except (TypeError, ValueError, AttributeError, NotImplementedError, RuntimeError) as exc:
         raise SectorError(
             f"cannot evaluate {nonlinearity!r} on a CasADi symbol ({exc}). QIH-NMPC needs γ as "
@@ -104,9 +122,6 @@ def symbolic_model(nonlinearity: Any, beta: FloatArray) -> Any:
             "np.minimum, np.abs ...) or give the object a symbolic(z) method returning a CasADi "
             "expression, e.g. casadi.sin(z) + z"
         ) from exc
-    gamma = ca.Function("gamma", [z], [expr])
-    _check_model(nonlinearity, gamma, beta)
-    return gamma
 
 
 def _as_column(expr: Any, p: int) -> Any:
@@ -120,27 +135,37 @@ def _as_column(expr: Any, p: int) -> Any:
     return ca.reshape(expr, p, 1)
 
 
-def _check_model(nonlinearity: Any, gamma: Any, beta: FloatArray) -> None:
-    p = beta.shape[0]
-    grid = np.linspace(-10.0, 10.0, 41)
-    for s in grid:
-        zs = np.full(p, s) + 0.1 * np.arange(p)
+def _check_agreement(nonlinearity: Any, gamma: Any, system: LureSystem) -> None:
+    """The symbolic and the numeric γ agree on the plant's range (neighbouring components sweep it
+    in opposite directions, so a mix-up of components shows)."""
+    lo, hi = model_range(system)
+    t = np.linspace(0.0, 1.0, AGREEMENT_POINTS)[:, None]
+    for zs in lo + np.where(np.arange(system.p) % 2, 1.0 - t, t) * (hi - lo):
         sym = np.asarray(gamma(zs), dtype=float).reshape(-1)
         try:
-            num = np.asarray(nonlinearity(zs), dtype=float).reshape(-1)
+            num = np.asarray(nonlinearity(zs.copy()), dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
-            raise SectorError(f"{nonlinearity!r} failed on z of shape ({p},): {exc}") from exc
-        if num.shape != (p,) or not np.allclose(sym, num, rtol=SYMBOLIC_RTOL, atol=SYMBOLIC_RTOL):
+            raise SectorError(f"{nonlinearity!r} failed on z of shape ({system.p},): {exc}") from exc
+        if num.shape != (system.p,) or not np.allclose(sym, num, rtol=SYMBOLIC_RTOL, atol=SYMBOLIC_RTOL):
             raise SectorError(
                 f"the symbolic form of {nonlinearity!r} disagrees with its numeric values at z={zs.tolist()}: "
                 f"{sym.tolist()} vs {num.tolist()}. Fix its symbolic(z) method, or write a plain γ with "
                 "numpy functions (math.sin etc. turn a CasADi symbol into NaN)"
             )
-        if np.any((beta * zs - num) * num < -SECTOR_TOL * (1.0 + np.abs(beta * zs) ** 2)):
-            raise SectorError(
-                f"{nonlinearity!r} leaves the sector [0, beta z] (beta={beta.tolist()}) at z={zs.tolist()}; "
-                "the terminal region and penalty of Theorem 2 assume it does not"
-            )
+
+
+def _check_sector(nonlinearity: Any, system: LureSystem) -> None:
+    """γ in the sector [0, β z] on the plant's range (:func:`lurempc.check_sector`)."""
+    lo, hi = model_range(system)
+    try:
+        check_sector(nonlinearity, system.beta, z_range=(lo, hi), p=system.p)
+    except SectorError as exc:
+        raise SectorError(
+            f"the prediction model {nonlinearity!r} leaves the sector [0, beta z] (beta={system.beta.tolist()}) "
+            f"on the plant's range |z| <= {hi.tolist()}: {exc}. The terminal region and penalty of Theorem 2 "
+            "assume it does not: give the system the range on which the sector holds (LureSystem(..., z_max=...))"
+            " or a larger beta"
+        ) from exc
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,17 +174,45 @@ class Layout:
 
     w = [x_0, u_0, ..., x_{N-1}, u_{N-1}, x_N]; g = [defects (n per interval),
     general rows (r_path per node j < N), general state rows at x_N, x_NᵀPx_N].
+
+    Attributes
+    ----------
+    n, m, N : int
+        State and input sizes, number of intervals.
+    Cg, Dg : ndarray, shapes (r_path, n), (r_path, m)
+        The general rows C x + D u ≤ 1 (more than one non-zero coefficient).
+    end_rows : ndarray of int
+        Indices into the general rows without input: they are imposed at x_N too.
     """
 
     n: int
     m: int
     N: int
-    r_path: int
-    r_end: int
+    Cg: FloatArray
+    Dg: FloatArray
+    end_rows: NDArray[np.int64]
 
     @property
     def block(self) -> int:
+        """n + m, the variables of one interval z_j = (x_j, u_j)."""
         return self.n + self.m
+
+    @property
+    def r_path(self) -> int:
+        return int(self.Cg.shape[0])
+
+    @property
+    def r_end(self) -> int:
+        """Rows of g after the path rows: the state rows at x_N and the terminal constraint."""
+        return int(self.end_rows.size) + 1
+
+    @property
+    def nw(self) -> int:
+        return self.N * self.block + self.n
+
+    @property
+    def ng(self) -> int:
+        return self.N * (self.n + self.r_path) + self.r_end
 
     def split_w(self, w: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(x (N+1, n), u (N, m)) from w."""
@@ -188,7 +241,7 @@ class Layout:
 
 
 class ShootingOCP:
-    """The NLP of (19)–(20), its bounds and its solvers (internal).
+    """The model, layout and bounds of the NLP of (19)–(20) (internal).
 
     Parameters
     ----------
@@ -198,6 +251,14 @@ class ShootingOCP:
     N : int, number of intervals of length ``step``
     step : float, interval length δ, seconds
     substeps : int, RK4 steps per interval
+
+    Attributes
+    ----------
+    integrator : casadi.Function
+        F(x, u) ↦ (x̄(δ), ∫ℓ), RK4 on the cost-augmented ODE (SX).
+    layout : Layout
+    lbw, ubw, lbg, ubg : ndarray
+        Bounds of w and g (x_0 free; :meth:`bounds_for` fixes it).
     """
 
     def __init__(
@@ -215,31 +276,17 @@ class ShootingOCP:
         substeps: int,
     ) -> None:
         require_casadi()
-        n, m = system.n, system.m
         self.system, self.N, self.step, self.substeps = system, N, step, substeps
         self.P, self.alpha = P, alpha
         self.integrator = _rk4(system, gamma, Q, R, step, substeps)
         bound_rows, general = _classify_rows(constraints)
-        Cg, Dg = constraints.C[general], constraints.D[general]
+        Cg = np.asarray(constraints.C[general], dtype=float).reshape(-1, system.n)
+        Dg = np.asarray(constraints.D[general], dtype=float).reshape(-1, system.m)
         self._path_state_only = ~np.any(Dg != 0.0, axis=1)
-        end_rows = np.flatnonzero(self._path_state_only)
-        self.layout = Layout(n, m, N, len(general), len(end_rows) + 1)
+        end_rows = np.flatnonzero(self._path_state_only).astype(np.int64)
+        self.layout = Layout(system.n, system.m, N, Cg, Dg, end_rows)
         self.lbw, self.ubw = self._bounds(bound_rows)
-        # MX with a mapped integrator: the generated code holds RK4 once (fast JIT builds)
-        w = ca.MX.sym("w", N * (n + m) + n)
-        body = ca.reshape(w[: N * (n + m)], n + m, N)
-        X, U, xN = body[:n, :], body[n:, :], w[N * (n + m) :]
-        X_end, costs = self.integrator.map(N, "serial")(X, U)
-        g = [ca.vec(X_end - ca.horzcat(X[:, 1:], xN))]
-        if general:
-            g.append(ca.vec(ca.mtimes(ca.DM(Cg), X) + ca.mtimes(ca.DM(Dg), U)))
-        if end_rows.size:
-            g.append(ca.mtimes(ca.DM(Cg[end_rows]), xN))
-        terminal = ca.bilin(ca.DM(P), xN, xN)
-        g.append(terminal)
-        self.nlp = {"x": w, "f": ca.sum2(costs) + terminal, "g": ca.vertcat(*g)}
         self.lbg, self.ubg = self._g_bounds()
-        self._solvers: dict[str, Any] = {}
 
     # -- bounds -------------------------------------------------------------------------
     def _bounds(self, bound_rows: list[tuple[int, bool, int, float]]) -> tuple[FloatArray, FloatArray]:
@@ -272,18 +319,7 @@ class ShootingOCP:
         ubg[first[self._path_state_only]] = np.inf
         return {"lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": ubg}
 
-    # -- solvers ------------------------------------------------------------------------
-    def build_solver(self, kind: str, *, jit: bool, tolerance: float, max_iterations: int) -> Any:
-        """An nlpsol for this NLP.
-
-        ``kind`` is ``"ipopt_cold"`` (IPOPT from a primal guess, MX functions: cheap to
-        build, used once per run and for retries), ``"ipopt"`` (IPOPT warm-started in
-        primal and dual) or ``"sqp"`` (CasADi's sqpmethod with the active-set QP solver
-        qrqp). The warm solvers use SX-expanded functions, or JIT-compiled C if ``jit``.
-        """
-        plugin = "sqpmethod" if kind == "sqp" else "ipopt"
-        return ca.nlpsol(f"qih_{kind}", plugin, self.nlp, _options(kind, jit, tolerance, max_iterations))
-
+    # -- the model ----------------------------------------------------------------------
     def rollout(self, x0: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Predicted nodes x (len(u)+1, n) and interval costs (len(u),) for inputs u (·, m)."""
         xs, costs = [np.asarray(x0, dtype=float)], []
@@ -341,64 +377,6 @@ def _rk4(system: LureSystem, gamma: Any, Q: FloatArray, R: FloatArray, step: flo
     return ca.Function("rk4", [x, u], [xk, q])
 
 
-def _options(kind: str, jit: bool, tolerance: float, max_iterations: int) -> dict[str, Any]:
-    opts: dict[str, Any] = {"error_on_fail": False, "print_time": False}
-    if jit:
-        opts.update(
-            {
-                "jit": True,
-                "compiler": "shell",
-                "jit_options": {"compiler": c_compiler() or "gcc", "flags": ["-O1"], "verbose": False},
-            }
-        )
-    elif kind != "ipopt_cold":
-        opts["expand"] = True
-    if kind == "sqp":
-        opts.update(
-            {
-                "qpsol": "qrqp",
-                "qpsol_options": {
-                    "print_iter": False,
-                    "print_header": False,
-                    "print_info": False,
-                    "error_on_fail": False,
-                },
-                "print_header": False,
-                "print_iteration": False,
-                "print_status": False,
-                "tol_pr": tolerance,
-                "tol_du": tolerance,
-                "max_iter": max_iterations,
-                # clip negative eigenvalues of the Lagrangian's Hessian blocks ("regularize"
-                # shifts the whole Hessian and stalls at a linear rate on this problem)
-                "convexify_strategy": "eigen-clip",
-            }
-        )
-        return opts
-    ipopt: dict[str, Any] = {
-        "print_level": 0,
-        "sb": "yes",
-        "tol": tolerance,
-        "max_iter": max_iterations,
-        "bound_relax_factor": 0.0,
-    }  # bounds as given (|u| <= 1.5, not 1.5 + 1e-8)
-    if kind == "ipopt":
-        push = 1e-9
-        ipopt.update(
-            {
-                "warm_start_init_point": "yes",
-                "warm_start_bound_push": push,
-                "warm_start_bound_frac": push,
-                "warm_start_slack_bound_frac": push,
-                "warm_start_slack_bound_push": push,
-                "warm_start_mult_bound_push": push,
-                "mu_init": 1e-6,
-            }
-        )
-    opts["ipopt"] = ipopt
-    return opts
-
-
 def clean_duals(lam: FloatArray) -> FloatArray:
     """Multipliers with the interior-point residue of inactive constraints set to 0.
 
@@ -409,20 +387,6 @@ def clean_duals(lam: FloatArray) -> FloatArray:
     out = lam.copy()
     out[np.abs(out) <= DUAL_ZERO * (1.0 + float(np.max(np.abs(lam), initial=0.0)))] = 0.0
     return out
-
-
-def solve(
-    solver: Any, bounds: dict[str, FloatArray], w0: FloatArray, lam_x0: FloatArray | None, lam_g0: FloatArray | None
-) -> tuple[dict[str, FloatArray], dict[str, Any]]:
-    """Call an nlpsol; numpy results and its stats."""
-    args: dict[str, Any] = dict(bounds, x0=w0)
-    if lam_x0 is not None:
-        args["lam_x0"] = lam_x0
-    if lam_g0 is not None:
-        args["lam_g0"] = lam_g0
-    res = solver(**args)
-    out = {k: np.asarray(res[k], dtype=float).reshape(-1) for k in ("x", "f", "g", "lam_x", "lam_g")}
-    return out, dict(solver.stats())
 
 
 def violation(bounds: dict[str, FloatArray], res: dict[str, FloatArray]) -> float:

@@ -13,22 +13,25 @@ whose γ differs from the model the guarantees of Sec. 5 are lost.
 
 CasADi (a dependency of lurempc) is imported when a controller is built. The
 transcription (multiple shooting, RK4 with cost quadrature) is in
-:mod:`lurempc.control._qih_ocp`.
+:mod:`lurempc.control._qih_ocp`, its block-structured derivatives in
+:mod:`._qih_derivatives`, their compiled, cached form in :mod:`._qih_compiled`, and the
+solvers' options and calls in :mod:`._qih_solvers`.
 """
 
 from __future__ import annotations
 
 import time
-import warnings
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from .._problem import check_problem
-from .._validation import FloatArray, as_matrix, as_symmetric, frozen, positive_scalar
+from .._validation import FloatArray, as_bool, as_integer, as_matrix, as_symmetric, frozen, positive_scalar
 from ..constraints import Constraints
-from ..errors import ArgumentError, InfeasibleStateError, SolverError
+from ..design import FeedbackDesign
+from ..errors import ArgumentError, ArgumentTypeError, InfeasibleStateError, SolverError
 from ..system import LureSystem
 from . import _qih_ocp as ocp_
 from ._qih_terminal import terminal_data, verify_terminal
@@ -45,6 +48,55 @@ GRID_TOL = 1e-9
 """Relative tolerance for ``horizon`` being an integer multiple of ``sample_time``."""
 
 
+def _intervals(horizon: float, sample_time: float) -> int:
+    """N = horizon / sample_time, which must be an integer >= 1."""
+    N = int(round(horizon / sample_time))
+    if N < 1 or abs(N * sample_time - horizon) > GRID_TOL * horizon:
+        raise ArgumentError(
+            f"horizon={horizon:g} must be an integer multiple (>= 1) of sample_time={sample_time:g}: "
+            f"the prediction grid is the sampling grid; use e.g. horizon={max(N, 1) * sample_time:g}"
+        )
+    return N
+
+
+def _check_solver(solver: Any) -> SolverChoice:
+    if not isinstance(solver, str) or solver not in ("auto", "sqp", "ipopt"):
+        raise ArgumentError(f"solver must be 'auto', 'sqp' or 'ipopt', got {solver!r}")
+    return solver  # type: ignore[return-value]  # one of the three literals
+
+
+def _check_binding(terminal: Any, system: LureSystem, constraints: Constraints, Q: FloatArray, R: FloatArray) -> None:
+    """A FeedbackDesign must be Theorem 2's for this plant, constraints, Q and R (PlantMismatchError
+    names what differs); other objects are only verified (LMIs (26)–(27))."""
+    if not isinstance(terminal, FeedbackDesign):
+        return
+    if terminal.Q is None or terminal.R is None:
+        raise ArgumentTypeError(
+            f"terminal is a {terminal.theorem} design without Q and R; QIH-NMPC needs Theorem 2's terminal "
+            "ingredients for its stage cost: design them with design_terminal_region(system, constraints, Q, R, ...)"
+        )
+    terminal.check_binding(system, constraints, Q=Q, R=R, what="the terminal design")
+
+
+@dataclass(eq=False)
+class _SolveLog:
+    """The solver calls of one sampling instant (for ``info``)."""
+
+    start: float
+    solve_time: float = 0.0
+    cpu_time: float = 0.0
+    iterations: int = 0
+    status: str = "unknown"
+    tried: list[str] = field(default_factory=list)
+
+    def add(self, kind: str, stats: dict[str, Any], wall: float, cpu: float) -> None:
+        self.tried.append(kind)
+        self.solve_time += wall
+        self.cpu_time += cpu
+        self.iterations += int(stats.get("iter_count", 0))
+        self.status = str(stats.get("return_status", "unknown"))
+
+
 class QIHNMPC:
     r"""Quasi-infinite-horizon NMPC with Theorem 2's terminal ingredients (Sec. 4–5).
 
@@ -57,18 +109,22 @@ class QIHNMPC:
         symbolic form: a ``symbolic(z)`` method returning a CasADi expression (the
         library's sector functions have one), or a plain function written with numpy
         ufuncs that CasADi supports, e.g. ``lambda z: np.sin(z) + z``. It must lie in
-        the sector [0, β z] of ``system``.
+        the sector [0, β z] of ``system`` on the plant's range |z_i| ≤ ``system.z_max[i]``
+        (checked by :func:`~lurempc.check_sector`).
     constraints : Constraints
         Rows C x + D u ≤ 1, imposed at every node of the prediction grid (at the last
         node only the rows without input).
     Q, R : array_like, shapes (n, n), (m, m)
         Stage cost xᵀQx + uᵀRu, Q ⪰ 0, R ≻ 0 (the weights of Theorem 2's design).
     terminal : FeedbackDesign
-        Theorem 2's result (anything with ``P``, ``alpha``, ``K`` and ``tau``): terminal
+        Theorem 2's result (:func:`~lurempc.design_terminal_region`, or
+        :meth:`FeedbackDesign.load <lurempc.FeedbackDesign.load>` of a saved one): terminal
         penalty xᵀPx and constraint xᵀPx ≤ α. ``K`` (u = K x) extends the shifted plan
-        that warm-starts the next solve. It is verified for *this* system, constraints,
-        Q and R (LMIs (26)–(27) at X = αP⁻¹, :func:`~lurempc.certify.certify`), since
-        Lemma 2 (iii) needs exactly these; a terminal designed for other data raises
+        that warm-starts the next solve. A FeedbackDesign must be bound to *this* system,
+        constraints, Q and R (:class:`~lurempc.errors.PlantMismatchError` names what
+        differs), since Lemma 2 (iii) needs exactly these. Any other object with ``P``,
+        ``alpha``, ``K`` and ``tau`` is accepted too. Either way LMIs (26)–(27) are
+        verified at X = αP⁻¹ (:func:`~lurempc.certify.certify`); a failure raises
         :class:`~lurempc.errors.VerificationError`.
     horizon : float
         Prediction horizon T_p, seconds; an integer multiple N of ``sample_time``.
@@ -76,43 +132,68 @@ class QIHNMPC:
         Sampling period, seconds; also the length of the N prediction intervals.
     solver : {"auto", "sqp", "ipopt"}
         ``"sqp"``: CasADi's SQP method with the active-set QP solver qrqp, warm-started
-        from the shifted previous solution (on the arm, N = 80: a median of about 1.4–2 ms
-        per solve with JIT, 3 ms without). ``"ipopt"``: IPOPT warm-started in primal and
-        dual (about 8.5 ms; 4–7 ms with JIT; see ``benchmarks/qih_step.py``). ``"auto"``
-        (default): the first problem by IPOPT from a cold start, then SQP; a step whose
-        SQP solve fails is retried with IPOPT. Failing solves after the first fall back to
-        the shifted previous plan (``info['fallback']``).
+        from the shifted previous solution (one iteration per sample). ``"ipopt"``: IPOPT
+        warm-started in primal and dual. ``"auto"`` (default): the first problem by IPOPT
+        from a cold start, then SQP; a step whose SQP solve fails is retried with IPOPT.
+        Failing solves after the first fall back to the shifted previous plan
+        (``info['fallback']``). On the arm (N = 80), ``"auto"`` with compiled functions
+        solves 10–14× faster than plain IPOPT (``benchmarks/qih_step.py``). Every option
+        gives the same closed loop to the solver tolerance.
     jit : bool, optional
-        Compile the NLP's functions to C (needs a C compiler; the build takes a few
-        seconds once). None (default) compiles when a compiler is found. A failed build
-        falls back to uncompiled functions with a ``RuntimeWarning``.
+        Compile the NLP's functions (hand-built block-structured derivatives) to C with
+        the system compiler (``$CC``, gcc, clang or cc) and keep the library in the disk
+        cache (``$LUREMPC_CACHE_DIR``, else ``~/.cache/lurempc``; ``off`` disables it), so
+        a second controller for the same problem, in any process, compiles nothing. The
+        first build takes a few seconds and is logged (``logging.getLogger("lurempc")``).
+        None (default) compiles when a compiler is found; ``True`` warns
+        (``RuntimeWarning``) if there is none; ``False`` never runs a compiler. A failed
+        build falls back to the uncompiled functions (about 4× slower) with a
+        ``RuntimeWarning``.
     substeps : int
         RK4 steps per interval (default 4: on the arm the predicted states agree with an
         accurate integration of the same input to ~1e-6 over T_p = 2 s).
     tolerance : float
         Optimality and feasibility tolerance of the solvers (default 1e-8).
-    check_terminal : bool
-        Verify the terminal ingredients (default). ``False`` accepts any P, α (no
-        stability guarantee then); useful to study the problem without (20).
     max_iterations : int
         Iteration limit of each solve (default 100).
+    check_terminal : bool
+        Check and verify the terminal ingredients (default). ``False`` accepts any P, α
+        (no stability guarantee then); useful to study the problem without (20).
+    progress : bool
+        Show a progress bar while the functions are compiled (default False).
 
     Raises
     ------
     MissingDependencyError
         If CasADi is not installed.
     SectorError
-        If the nonlinearity is not static, has no usable symbolic form, or leaves the
-        sector [0, β z].
-    DimensionError, ValueError
-        If an argument has the wrong shape or value.
+        If the nonlinearity has no usable symbolic form, or leaves the sector [0, β z]
+        on the plant's range |z_i| ≤ z_max[i] (where ``system.z_max`` is infinite, on
+        |z_i| ≤ 10, :data:`lurempc.sector_check.DEFAULT_Z_RANGE`).
+    PlantMismatchError
+        If ``terminal`` is a FeedbackDesign for another system, constraints, Q or R.
+    VerificationError
+        If the terminal ingredients do not satisfy (26)–(27) for this problem.
+    ArgumentError, ArgumentTypeError, DimensionError
+        If an argument has the wrong type, shape or value (the message names it), or
+        the nonlinearity depends on time or state.
+
+    Attributes
+    ----------
+    jit : bool
+        Whether the solvers run compiled functions.
+    compile_report : CompileReport or None
+        How they were obtained: ``hit`` (from the cache), ``library`` (its path),
+        ``persistent`` (False with the cache off), ``seconds`` (compile time); None if
+        uncompiled.
 
     Notes
     -----
-    ``law(t, x)`` returns ``ControlLaw(input=u_0)`` with ``info`` holding ``wall_time``
-    and ``solve_time`` (s), ``iterations``, ``status``, ``solver``, ``fallback``,
-    ``retried``, ``cost``, ``terminal_value`` (x_NᵀPx_N), ``alpha`` and ``input_clipped`` (how much of
-    u_0 was clipped to its bounds: a solver-tolerance excursion). An infeasible
+    ``law(t, x)`` returns ``ControlLaw(input=u_0)`` with ``info`` holding ``wall_time``,
+    ``solve_time`` and ``solve_cpu_time`` (s: the solver calls' wall and process CPU
+    time), ``iterations``, ``status``, ``solver``, ``fallback``, ``retried``, ``cost``,
+    ``terminal_value`` (x_NᵀPx_N), ``alpha`` and ``input_clipped`` (how much of u_0 was
+    clipped to its bounds: a solver-tolerance excursion). An infeasible
     first problem raises :class:`~lurempc.errors.InfeasibleStateError` (as for :class:`~lurempc.RobustMPC`).
 
     Examples
@@ -146,66 +227,48 @@ class QIHNMPC:
         tolerance: float = 1e-8,
         max_iterations: int = 100,
         check_terminal: bool = True,
+        progress: bool = False,
     ) -> None:
         ocp_.require_casadi()
         check_problem(system, constraints, what="QIHNMPC")
-        n, m = system.n, system.m
         self.system, self.constraints = system, constraints
         self.certified_for = (system, constraints)
-        Q_ = as_symmetric("Q", Q, n, definite="psd")
-        R_ = as_symmetric("R", R, m, definite="pd")
-        self.P, self.alpha, self.K = terminal_data(terminal, n, m)
-        if check_terminal:
-            verify_terminal(system, constraints, Q_, R_, terminal, self.P, self.alpha, self.K)
+        Q_ = as_symmetric("Q", Q, system.n, definite="psd")
+        R_ = as_symmetric("R", R, system.m, definite="pd")
         self._sample_time = positive_scalar("sample_time", sample_time)
         self.horizon = positive_scalar("horizon", horizon)
-        N = int(round(self.horizon / self._sample_time))
-        if N < 1 or abs(N * self._sample_time - self.horizon) > GRID_TOL * self.horizon:
-            raise ArgumentError(
-                f"horizon={horizon} must be an integer multiple (>= 1) of sample_time={sample_time}: "
-                f"the prediction grid is the sampling grid; use e.g. horizon={max(N, 1) * self._sample_time:g}"
-            )
-        if solver not in ("auto", "sqp", "ipopt"):
-            raise ArgumentError(f"solver must be 'auto', 'sqp' or 'ipopt', got {solver!r}")
-        self.solver: SolverChoice = solver
-        if not isinstance(substeps, int | np.integer) or substeps < 1:
-            raise ArgumentError(f"substeps must be an integer >= 1, got {substeps!r}")
-        if not isinstance(max_iterations, int | np.integer) or max_iterations < 1:
-            raise ArgumentError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
-        tol = positive_scalar("tolerance", tolerance)
-        gamma = ocp_.symbolic_model(nonlinearity, system.beta)
+        N = _intervals(self.horizon, self._sample_time)
+        self.solver: SolverChoice = _check_solver(solver)
+        jit_ = None if jit is None else as_bool("jit", jit)
+        progress_, check = as_bool("progress", progress), as_bool("check_terminal", check_terminal)
+        self._tolerance = positive_scalar("tolerance", tolerance)
+        self._max_iterations = as_integer("max_iterations", max_iterations, 1)
+        steps = as_integer("substeps", substeps, 1)
+        self.P, self.alpha, self.K = terminal_data(terminal, system.n, system.m)
+        if check:
+            _check_binding(terminal, system, constraints, Q_, R_)
+            verify_terminal(system, constraints, Q_, R_, terminal, self.P, self.alpha, self.K)
+        gamma = ocp_.symbolic_model(nonlinearity, system)
         self._ocp = ocp_.ShootingOCP(
-            system, gamma, constraints, Q_, R_, self.P, self.alpha, N=N, step=self._sample_time, substeps=int(substeps)
+            system, gamma, constraints, Q_, R_, self.P, self.alpha, N=N, step=self._sample_time, substeps=steps
         )
-        self._settings = {"tolerance": tol, "max_iterations": int(max_iterations)}
-        self._cold = self._ocp.build_solver("ipopt_cold", jit=False, **self._settings)
-        self._primary_kind = "ipopt" if solver == "ipopt" else "sqp"
-        self.jit = self._build_primary(jit)
+        self._build_solvers(jit_, progress_)
         self.reset()
 
     # -- construction helpers --------------------------------------------------------------
-    def _build_primary(self, jit: bool | None) -> bool:
-        compiler = ocp_.c_compiler()
-        want = compiler is not None if jit is None else bool(jit)
-        if want and compiler is None:
-            warnings.warn(
-                "jit=True but no C compiler (gcc, clang, cc) was found: using uncompiled functions",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            want = False
-        if want:
-            try:
-                self._primary = self._ocp.build_solver(self._primary_kind, jit=True, **self._settings)
-                return True
-            except RuntimeError as exc:
-                warnings.warn(
-                    f"JIT compilation failed ({str(exc).splitlines()[0]}): using uncompiled functions",
-                    RuntimeWarning,
-                    stacklevel=3,
-                )
-        self._primary = self._ocp.build_solver(self._primary_kind, jit=False, **self._settings)
-        return False
+    def _build_solvers(self, jit: bool | None, progress: bool) -> None:
+        """The cold IPOPT and the primary solver on one set of (compiled, cached) functions."""
+        from . import _qih_solvers  # imports CasADi: only once require_casadi() succeeded
+
+        reference, functions, self.compile_report = _qih_solvers.nlp_functions(self._ocp, jit=jit, progress=progress)
+        self.jit = self.compile_report is not None
+        nlp = _qih_solvers.nlp_problem(reference, self._ocp.layout.nw)
+        tol, iters = self._tolerance, self._max_iterations
+        self._cold = _qih_solvers.build_solver(nlp, "ipopt_cold", functions, tolerance=tol, max_iterations=iters)
+        self._primary_kind = "ipopt" if self.solver == "ipopt" else "sqp"
+        self._primary = _qih_solvers.build_solver(
+            nlp, self._primary_kind, functions, tolerance=tol, max_iterations=iters
+        )
 
     # -- the Controller protocol -----------------------------------------------------------
     @property
@@ -262,20 +325,17 @@ class QIHNMPC:
             attempts = [(self._primary_kind, self._primary)]
             if self.solver != "sqp":
                 attempts.append(("ipopt_cold", self._cold))
-        iterations, solve_time, tried = 0, 0.0, []
+        log = _SolveLog(start)
         for kind, nlpsol in attempts:
             warm = kind != "ipopt_cold" and lam_x is not None
-            t_solve = time.perf_counter()
-            res, stats = ocp_.solve(nlpsol, bounds, w0, lam_x if warm else None, lam_g if warm else None)
-            solve_time += time.perf_counter() - t_solve
-            iterations += int(stats.get("iter_count", 0))
-            status = str(stats.get("return_status", "unknown"))
-            tried.append(kind)
+            t_solve, c_solve = time.perf_counter(), time.process_time()
+            res, stats = nlpsol.solve(bounds, w0, lam_x if warm else None, lam_g if warm else None)
+            log.add(kind, stats, time.perf_counter() - t_solve, time.process_time() - c_solve)
             if bool(stats.get("success", False)) and ocp_.violation(bounds, res) <= FEASIBILITY_TOL:
-                return self._accept(t, res, start, solve_time, iterations, status, tried)
+                return self._accept(t, res, log)
         if self._prev is None:
-            self._raise_first(x_, status)
-        return self._fall_back(t, w0, lam_x, lam_g, start, solve_time, iterations, status, tried)
+            self._raise_first(x_, log.status)
+        return self._fall_back(t, w0, lam_x, lam_g, log)
 
     # -- plans -----------------------------------------------------------------------------
     def predict(self, x0: ArrayLike, u: ArrayLike) -> tuple[FloatArray, FloatArray]:
@@ -335,56 +395,33 @@ class QIHNMPC:
             t=frozen(times), x=frozen(X), u=frozen(U), cost=cost, terminal_value=tv, alpha=self.alpha, fallback=fallback
         )
 
-    def _info(
-        self, start: float, solve_time: float, iterations: int, status: str, tried: list[str], plan: QIHPlan
-    ) -> dict[str, Any]:
+    def _info(self, log: _SolveLog, plan: QIHPlan) -> dict[str, Any]:
         return {
-            "wall_time": time.perf_counter() - start,
-            "solve_time": solve_time,
-            "iterations": iterations,
-            "status": status,
-            "solver": self._solver_label(tried[-1]),
+            "wall_time": time.perf_counter() - log.start,
+            "solve_time": log.solve_time,
+            "solve_cpu_time": log.cpu_time,
+            "iterations": log.iterations,
+            "status": log.status,
+            "solver": self._solver_label(log.tried[-1]),
             "fallback": plan.fallback,
-            "retried": len(tried) > 1,
+            "retried": len(log.tried) > 1,
             "cost": plan.cost,
             "terminal_value": plan.terminal_value,
             "alpha": self.alpha,
         }
 
     def _solver_label(self, kind: str) -> str:
-        return SOLVER_NAMES[kind] + (" (jit)" if kind == self._primary_kind and self.jit else "")
+        return SOLVER_NAMES[kind] + (" (jit)" if self.jit and kind != "ipopt_cold" else "")
 
-    def _accept(
-        self,
-        t: float,
-        res: dict[str, FloatArray],
-        start: float,
-        solve_time: float,
-        iterations: int,
-        status: str,
-        tried: list[str],
-    ) -> ControlLaw:
+    def _accept(self, t: float, res: dict[str, FloatArray], log: _SolveLog) -> ControlLaw:
         plan = self._make_plan(t, res["x"], float(res["f"][0]), fallback=False)
-        info = self._info(start, solve_time, iterations, status, tried, plan)
         self._prev, self._plan = (res, t), plan
-        return self._issue(plan, info)
+        return self._issue(plan, self._info(log, plan))
 
-    def _fall_back(
-        self,
-        t: float,
-        w0: FloatArray,
-        lam_x: Any,
-        lam_g: Any,
-        start: float,
-        solve_time: float,
-        iterations: int,
-        status: str,
-        tried: list[str],
-    ) -> ControlLaw:
+    def _fall_back(self, t: float, w0: FloatArray, lam_x: Any, lam_g: Any, log: _SolveLog) -> ControlLaw:
         plan = self._make_plan(t, w0, float("nan"), fallback=True)
-        info = self._info(start, solve_time, iterations, status, tried, plan)
         self._prev, self._plan = ({"x": w0, "lam_x": lam_x, "lam_g": lam_g}, t), plan
-        return self._issue(plan, info)
+        return self._issue(plan, self._info(log, plan))
 
     def _issue(self, plan: QIHPlan, info: dict[str, Any]) -> ControlLaw:
         """The first input of the plan, inside its simple bounds; the amount removed (a
@@ -413,5 +450,11 @@ class QIHNMPC:
     def __repr__(self) -> str:
         return (
             f"QIHNMPC(horizon={self.horizon:g}, sample_time={self._sample_time:g}, N={self._ocp.N}, "
-            f"solver={self.solver!r}, jit={self.jit})"
+            f"solver={self.solver!r}, jit={self.jit}{self._cache_note()})"
         )
+
+    def _cache_note(self) -> str:
+        report = self.compile_report
+        if report is None:
+            return ""
+        return f", {'cached' if report.hit else 'compiled'} {report.library}"
