@@ -187,7 +187,7 @@ def test_an_unwritable_kind_folder_falls_back_to_a_temporary_one(cache, caplog):
 def test_entries_are_private_to_the_user(cache):
     entry = _cache.cached_entry("demo", "k", ["lib.txt"], _write("x"))
     assert (entry / "lib.txt").stat().st_mode & 0o077 == 0
-    assert json.loads((entry / "entry.json").read_text())["files"]["lib.txt"] == _cache._digest(entry / "lib.txt")
+    assert json.loads((entry / "entry.json").read_text())["files"]["lib.txt"] == _cache.file_digest(entry / "lib.txt")
 
 
 @needs_cc

@@ -393,6 +393,41 @@ CASES = [
         lm.ArgumentError,
         "png",
     ),
+    (
+        "QIHNMPC",
+        "jit a string",
+        lambda: lm.QIHNMPC(S, lm.SinPlusIdentity(), C, Q, R, None, horizon=0.5, sample_time=0.1, jit="yes"),
+        lm.ArgumentTypeError,
+        "jit must be True or False",
+    ),
+    (
+        "QIHNMPC",
+        "progress a number",
+        lambda: lm.QIHNMPC(S, lm.SinPlusIdentity(), C, Q, R, None, horizon=0.5, sample_time=0.1, progress=1),
+        lm.ArgumentTypeError,
+        "progress must be True or False",
+    ),
+    (
+        "QIHNMPC",
+        "substeps zero",
+        lambda: lm.QIHNMPC(S, lm.SinPlusIdentity(), C, Q, R, None, horizon=0.5, sample_time=0.1, substeps=0),
+        lm.ArgumentError,
+        "substeps must be an integer",
+    ),
+    (
+        "QIHNMPC",
+        "max_iterations not an integer",
+        lambda: lm.QIHNMPC(S, lm.SinPlusIdentity(), C, Q, R, None, horizon=0.5, sample_time=0.1, max_iterations=2.5),
+        lm.ArgumentError,
+        "max_iterations must be an integer",
+    ),
+    (
+        "QIHNMPC",
+        "horizon not a multiple of sample_time",
+        lambda: lm.QIHNMPC(S, lm.SinPlusIdentity(), C, Q, R, None, horizon=0.55, sample_time=0.1),
+        lm.ArgumentError,
+        "horizon=0.55 must be an integer multiple",
+    ),
 ]
 
 EXEMPT = {

@@ -54,7 +54,9 @@ __all__ = [
     "c_compiler",
     "compiler_identity",
     "compile_shared_library",
+    "file_digest",
     "is_persistent",
+    "private_root",
     "prune",
 ]
 
@@ -142,6 +144,11 @@ def _private_root(reason: str) -> Path:
     if reason and reason not in _WARNED:
         _WARNED.add(reason)
         LOGGER.warning("compiled-code cache refused: %s; compiling into a temporary folder instead", reason)
+    return private_root()
+
+
+def private_root() -> Path:
+    """A temporary folder of this process (mode 0700), removed at exit."""
     if not _PRIVATE:
         _PRIVATE.append(Path(tempfile.mkdtemp(prefix="lurempc-cache-")))
         atexit.register(shutil.rmtree, _PRIVATE[0], True)
@@ -159,7 +166,7 @@ def cache_key(*parts: str | bytes) -> str:
 
 
 # -- entries ---------------------------------------------------------------------------------
-def _digest(path: Path) -> str:
+def file_digest(path: Path) -> str:
     """SHA-256 of a regular file of this user, opened without following a link."""
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
     with os.fdopen(fd, "rb") as fh:
@@ -176,7 +183,7 @@ def _valid(entry: Path, names: list[str]) -> bool:
         if _unsafe(os.lstat(entry), directory=True) or _unsafe(os.lstat(meta), directory=False):
             return False
         listed = json.loads(read_bytes(meta, max_bytes=MAX_ENTRY_FILE, what="cache entry", error=OSError))["files"]
-        return all(_digest(entry / n) == listed[n] for n in names)
+        return all(file_digest(entry / n) == listed[n] for n in names)
     except (OSError, ValueError, KeyError, TypeError):
         return False
 
@@ -251,7 +258,8 @@ def _load_or_build(
             try:
                 value = load(entry)
             except CacheEntryError as exc:
-                LOGGER.warning("cache entry %s/%s is unusable (%s): rebuilding it", base.name, key[:12], exc)
+                # str(exc): a log record must not keep the traceback (and what load() loaded) alive
+                LOGGER.warning("cache entry %s/%s is unusable (%s): rebuilding it", base.name, key[:12], str(exc))
             else:
                 LOGGER.debug("cache hit %s/%s", base.name, key[:12])
                 with contextlib.suppress(OSError):
@@ -277,7 +285,7 @@ def _build_entry(base: Path, key: str, names: list[str], build: Callable[[Path],
         build(tmp)
         for n in names:  # private to the user whatever the umask (a group-writable file is refused)
             os.chmod(tmp / n, 0o700)
-        files = {n: _digest(tmp / n) for n in names}
+        files = {n: file_digest(tmp / n) for n in names}
         write_text_atomic(tmp / ENTRY_FILE, json.dumps({"files": files, "created": time.time()}))
         os.chmod(tmp / ENTRY_FILE, 0o600)
         try:
