@@ -159,7 +159,8 @@ def new_processes(terminal: Any, count: int, cold: bool) -> None:
         path = terminal.save(Path(tmp) / "terminal.json")
         runs: list[tuple[str, str | None]] = [("empty cache", str(Path(tmp) / "cache"))] if cold else []
         runs += [("warm cache", None)] * count  # this process's cache, which the default controller filled
-        print(f"\n{'new process':<13}{'hit':>6}{'total s':>9}{'import s':>9}{'build s':>9}{'CPU s':>7}{'cc CPU s':>9}{'cold ms':>9}")
+        head = f"{'new process':<13}{'hit':>6}{'total s':>9}{'import s':>9}{'build s':>9}{'CPU s':>7}{'cc CPU s':>9}"
+        print(f"\n{head}{'cold ms':>9}")
         for label, cache in runs:
             env = dict(os.environ) | ({"LUREMPC_CACHE_DIR": cache} if cache is not None else {})
             t0 = time.perf_counter()
