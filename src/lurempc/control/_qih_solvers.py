@@ -136,7 +136,7 @@ def nlp_functions(
     disk) unless ``jit`` is False or there is no compiler (then the report is None).
 
     ``jit=True`` without a compiler, or a failing compiler, warns (RuntimeWarning) and
-    uses the uncompiled functions (MX graphs of mapped SX blocks, about 4× slower).
+    uses the uncompiled functions (MX graphs of mapped SX blocks, about 3× slower per solve).
     """
     functions = solver_functions(ocp.integrator, ocp.layout, ocp.P)
     compiler = None if jit is False else _cache.c_compiler()

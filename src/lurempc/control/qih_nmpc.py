@@ -137,7 +137,7 @@ class QIHNMPC:
         from a cold start, then SQP; a step whose SQP solve fails is retried with IPOPT.
         Failing solves after the first fall back to the shifted previous plan
         (``info['fallback']``). On the arm (N = 80), ``"auto"`` with compiled functions
-        solves 10–14× faster than plain IPOPT (``benchmarks/qih_step.py``). Every option
+        solves about 10× faster than plain IPOPT (``benchmarks/qih_step.py``). Every option
         gives the same closed loop to the solver tolerance.
     jit : bool, optional
         Compile the NLP's functions (hand-built block-structured derivatives) to C with
@@ -147,7 +147,7 @@ class QIHNMPC:
         first build takes a few seconds and is logged (``logging.getLogger("lurempc")``).
         None (default) compiles when a compiler is found; ``True`` warns
         (``RuntimeWarning``) if there is none; ``False`` never runs a compiler. A failed
-        build falls back to the uncompiled functions (about 4× slower) with a
+        build falls back to the uncompiled functions (about 3× slower per solve) with a
         ``RuntimeWarning``.
     substeps : int
         RK4 steps per interval (default 4: on the arm the predicted states agree with an
