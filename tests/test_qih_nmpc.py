@@ -16,7 +16,7 @@ import lurempc as lm  # noqa: E402
 from lurempc import _cache  # noqa: E402
 from lurempc.control import _qih_ocp  # noqa: E402
 from lurempc.control.qih_nmpc import QIHNMPC  # noqa: E402
-from lurempc.errors import InfeasibleError, MissingDependencyError, SectorError  # noqa: E402
+from lurempc.errors import InfeasibleStateError, MissingDependencyError, SectorError  # noqa: E402
 from lurempc.simulate import simulate  # noqa: E402
 
 HAS_CC = _cache.c_compiler() is not None
@@ -162,7 +162,7 @@ def test_general_rows_at_every_node(arm):
 
 def test_infeasible_first_problem_raises(arm, qih):
     qih.reset()
-    with pytest.raises(InfeasibleError, match="outside the feasible region") as exc:
+    with pytest.raises(InfeasibleStateError, match="outside the feasible region") as exc:
         qih.law(0.0, [0.0, 0.0, 1.5, 3.0])
     assert exc.value.status == "Infeasible_Problem_Detected"
 
