@@ -5,15 +5,23 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import ArrayLike
 
 from ._validation import FloatArray, as_matrix, check_names, frozen, sector_slopes
-from .errors import DimensionError, InfeasibleError, SectorError
+from .errors import (
+    ArgumentError,
+    ArgumentTypeError,
+    DimensionError,
+    InfeasibleError,
+    MissingDependencyError,
+    SectorError,
+)
 
-__all__ = ["LureSystem", "PBH_TOL", "MAX_VERTEX_NONLINEARITIES"]
+__all__ = ["LureSystem", "PBH_TOL", "MAX_VERTEX_NONLINEARITIES", "require_python_control"]
 
 PBH_TOL = 1e-9
 """A mode λ of a plant is uncontrollable when σ_min([A − λI, B]) ≤ PBH_TOL · (1 + ‖[A, B]‖₂)."""
@@ -179,6 +187,139 @@ class LureSystem:
             input_units=input_units,
         )
 
+    @classmethod
+    def from_statespace(
+        cls,
+        ss: Any,
+        G: ArrayLike,
+        H: ArrayLike,
+        beta: ArrayLike,
+        *,
+        z_max: ArrayLike | None = None,
+        state_names: Sequence[str] | None = None,
+        input_names: Sequence[str] | None = None,
+        state_units: Sequence[str] | None = None,
+        input_units: Sequence[str] | None = None,
+    ) -> LureSystem:
+        r"""A Lur'e plant whose linear part (A, B) is a python-control ``StateSpace`` (eq. 1).
+
+        ``x' = A x + G γ(H x) + B u`` with A and B from ``ss``; the outputs of ``ss``
+        (its C and D) are not used: the nonlinearity's input is z = H x. The names of the
+        states and inputs default to the labels of ``ss``. Needs the extra ``control``
+        (``pip install 'lurempc[control]'``).
+
+        Sign convention: lurempc writes the linear law as u = K x (the paper's eq. 5),
+        python-control's ``lqr``/``place`` as u = −K x; pass ``-K`` from python-control
+        to :class:`~lurempc.LinearFeedback` or :meth:`closed_loop`.
+
+        Parameters
+        ----------
+        ss : control.StateSpace
+            A continuous-time system (``dt`` = 0 or None).
+        G, H, beta, z_max, state_names, input_names, state_units, input_units :
+            As in :class:`LureSystem`.
+
+        Raises
+        ------
+        MissingDependencyError
+            If python-control is not installed.
+        ArgumentTypeError
+            If ``ss`` is not a ``control.StateSpace``.
+        ArgumentError
+            If ``ss`` is a discrete-time system.
+
+        Examples
+        --------
+        >>> import control
+        >>> ss = control.ss([[0.0, 1.0], [-1.0, 0.0]], [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]])
+        >>> LureSystem.from_statespace(ss, G=[[0.0], [1.0]], H=[[1.0, 0.0]], beta=2.0)
+        LureSystem(n=2, m=1, p=1, beta=[2.0])
+        """
+        control = require_python_control("LureSystem.from_statespace")
+        if not isinstance(ss, control.StateSpace):
+            raise ArgumentTypeError(
+                f"ss must be a control.StateSpace (e.g. control.ss(A, B, C, D)), got {type(ss).__name__}"
+            )
+        if control.isdtime(ss, strict=True):
+            raise ArgumentError(
+                f"ss is a discrete-time system (dt={ss.dt}); the plant of eq. 1 is continuous-time: "
+                "pass a system with dt=0"
+            )
+        return cls(
+            np.asarray(ss.A, dtype=float),
+            np.asarray(ss.B, dtype=float),
+            G,
+            H,
+            beta,
+            z_max=z_max,
+            state_names=list(ss.state_labels) if state_names is None else state_names,
+            input_names=list(ss.input_labels) if input_names is None else input_names,
+            state_units=state_units,
+            input_units=input_units,
+        )
+
+    def to_statespace(self) -> Any:
+        """The linear part ``x' = A x + B u`` (γ = 0) as a python-control ``StateSpace``.
+
+        Its outputs are the states (C = I, D = 0), labelled like the states; the
+        nonlinearity's channel G, H is left out (see :meth:`closed_loop`). Needs the extra
+        ``control``.
+
+        Examples
+        --------
+        >>> sys = LureSystem([[0.0, 1.0], [-1.0, 0.0]], [[0.0], [1.0]], [[0.0], [1.0]], [[1.0, 0.0]], 2.0)
+        >>> sys.to_statespace().state_labels
+        ['x1', 'x2']
+        """
+        control = require_python_control("LureSystem.to_statespace")
+        return control.ss(
+            self.A,
+            self.B,
+            np.eye(self.n),
+            np.zeros((self.n, self.m)),
+            states=list(self.state_names),
+            inputs=list(self.input_names),
+            outputs=list(self.state_names),
+        )
+
+    def closed_loop(self, K: ArrayLike) -> Any:
+        r"""The loop closed by u = K x, as seen by the nonlinearity: a python-control ``StateSpace``.
+
+        ``x' = (A + B K) x + G w``, ``z = H x``: the A matrix is A + B K (eq. 6 without γ), the
+        input is the nonlinearity's output w = γ(z) (labels ``gamma1``..), the output is
+        z (labels ``z1``..). Its poles are those of the law on the plant with γ = 0.
+
+        Parameters
+        ----------
+        K : array_like, shape (m, n)
+            The gain of u = K x, lurempc's sign (the paper's eq. 5). python-control's
+            ``control.lqr`` returns K for u = −K x: pass ``-K`` here.
+
+        Raises
+        ------
+        MissingDependencyError
+            If python-control is not installed.
+        DimensionError
+            If K is not (m, n).
+
+        Examples
+        --------
+        >>> sys = LureSystem([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]], [[0.0], [1.0]], [[1.0, 0.0]], 2.0)
+        >>> sys.closed_loop([[-1.0, -2.0]]).A.tolist()
+        [[0.0, 1.0], [-1.0, -2.0]]
+        """
+        K_ = as_matrix("K", K, (self.m, self.n))
+        control = require_python_control("LureSystem.closed_loop")
+        return control.ss(
+            self.A + self.B @ K_,
+            self.G,
+            self.H,
+            np.zeros((self.p, self.p)),
+            states=list(self.state_names),
+            inputs=[f"gamma{i + 1}" for i in range(self.p)],
+            outputs=[f"z{i + 1}" for i in range(self.p)],
+        )
+
     @property
     def n(self) -> int:
         """Number of states."""
@@ -270,6 +411,17 @@ class LureSystem:
     def __repr__(self) -> str:
         rng = "" if not self.has_range else f", z_max={self.z_max.tolist()}"
         return f"LureSystem(n={self.n}, m={self.m}, p={self.p}, beta={self.beta.tolist()}{rng})"
+
+
+def require_python_control(what: str) -> Any:
+    """The ``control`` module, or :class:`MissingDependencyError` naming the extra to install."""
+    try:
+        import control
+    except ImportError as exc:
+        raise MissingDependencyError(
+            f"{what} needs python-control, which is not installed: pip install 'lurempc[control]'"
+        ) from exc
+    return control
 
 
 def _uncontrollable(A: FloatArray, B: FloatArray) -> list[complex]:
