@@ -393,6 +393,16 @@ CASES = [
         lm.ArgumentError,
         "png",
     ),
+    ("load_plant", "not TOML", lambda: lm.load_plant(__file__), lm.PlantFileError, "not valid TOML"),
+    ("load_plant", "over the size limit", lambda: lm.load_plant(__file__, max_bytes=10), lm.PlantFileError, "limit"),
+    ("write_plant", "not a PlantFile", lambda: lm.write_plant("arm", "arm.toml"), lm.ArgumentTypeError, "plant"),
+    (
+        "PlantFile",
+        "x0 of the wrong length",
+        lambda: lm.PlantFile("p", S, C, Q, R, lm.io.SimulationSettings([1.0], 1.0, lm.io.NonlinearitySpec("tanh"))),
+        lm.DimensionError,
+        "x0",
+    ),
 ]
 
 EXEMPT = {
@@ -403,6 +413,7 @@ EXEMPT = {
     "FittedSector": "a result record of fit_sector",
     "Trajectory": "a result record of simulate",
     "examples": "a module",
+    "io": "a module",
     "nonlinearities": "a module",
     "__version__": "a string",
 }

@@ -8,7 +8,7 @@ polytopic constraints c_iᵀx + d_iᵀu ≤ 1. The four controllers of the refer
 closed loop with :func:`simulate` on a plant with any γ of the sector.
 """
 
-from . import examples, nonlinearities
+from . import examples, io, nonlinearities
 from ._version import __version__
 from .certify import Certificate
 from .constraints import Constraints
@@ -43,6 +43,7 @@ from .errors import (
     TableFormatError,
     VerificationError,
 )
+from .io import PlantFile, load_plant, write_plant
 from .lookup import LookupTable
 from .nonlinearities import (
     DeadZone,
@@ -143,6 +144,10 @@ __all__ = [
     "certify_feedback",
     "design_terminal_region",
     "examples",
+    "io",
+    "load_plant",
+    "PlantFile",
+    "write_plant",
     "nonlinearities",
     "__version__",
     *_PLOTTING,

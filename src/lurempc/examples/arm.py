@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import tomllib
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import FloatArray, frozen
+from .._validation import FloatArray, as_float_array
 from ..constraints import Constraints
 from ..nonlinearities import SinPlusIdentity
 from ..system import LureSystem
+from .shipped import plant_file, text
 
 __all__ = ["FlexibleLinkArm", "flexible_link_arm"]
 
@@ -65,13 +67,13 @@ class FlexibleLinkArm:
 
 
 def flexible_link_arm(*, a43: float = -16.7) -> FlexibleLinkArm:
-    """The robot arm of Sec. 8 with the paper's settings.
+    """The robot arm of Sec. 8 with the paper's settings, read from the shipped ``arm.toml``.
 
     Parameters
     ----------
     a43 : float
-        The entry A[3, 2] (0-based). The paper prints −16.7; splitting −3.33 sin x3
-        exactly would give −16.17 (SPEC §8).
+        The entry A[3, 2] (0-based). The paper prints −16.7 (the file's value); splitting
+        −3.33 sin x3 exactly would give −16.17 (SPEC §8).
 
     Examples
     --------
@@ -79,18 +81,46 @@ def flexible_link_arm(*, a43: float = -16.7) -> FlexibleLinkArm:
     >>> arm.system.n, arm.system.m, arm.system.p, arm.constraints.r
     (4, 1, 1, 6)
     """
-    A = np.array([[0.0, 1.0, 0.0, 0.0], [-48.6, -1.25, 48.6, 0.0], [0.0, 0.0, 0.0, 1.0], [19.5, 0.0, float(a43), 0.0]])
-    B = np.array([[0.0], [21.6], [0.0], [0.0]])
-    G = np.array([[0.0], [0.0], [0.0], [-3.33]])
-    H = np.array([[0.0, 0.0, 1.0, 0.0]])
-    system = LureSystem(A, B, G, H, beta=2.0)
-    x_max = float(np.pi / 2)
-    constraints = Constraints.box(4, 1, x_max=[x_max, None, x_max, None], u_max=1.5)
+    plant = plant_file("arm")
+    bounds = tomllib.loads(text("arm"))["constraints"]  # the bounds as written (the rows hold 1 / bound)
+    s, c = plant.system, plant.controllers
+    A = np.array(s.A)
+    A[3, 2] = float(as_float_array("a43", a43))
+    system = LureSystem(
+        A,
+        s.B,
+        s.G,
+        s.H,
+        beta=s.beta,
+        z_max=s.z_max,
+        state_names=s.state_names,
+        input_names=s.input_names,
+        state_units=s.state_units,
+        input_units=s.input_units,
+    )
+    gamma = plant.nonlinearity()
+    if not isinstance(gamma, SinPlusIdentity):  # pragma: no cover - the shipped file says so
+        raise TypeError(f"arm.toml must name sin_plus_identity as its nonlinearity, got {gamma!r}")
     return FlexibleLinkArm(
         system=system,
-        gamma=SinPlusIdentity(),
-        constraints=constraints,
-        Q=frozen(np.diag([1.0, 0.1, 1.0, 0.1])),
-        R=frozen(np.eye(1)),
-        x0=frozen(np.array([1.1, 0.0, 0.0, 0.0])),
+        gamma=gamma,
+        constraints=plant.constraints,
+        Q=plant.Q,
+        R=plant.R,
+        x0=plant.simulation.x0,
+        tau=_given(c.terminal.tau),
+        alpha_max=_given(c.terminal.alpha_max),
+        t_final=plant.simulation.t_final,
+        qih_horizon=_given(c.qih.horizon),
+        qih_sample_time=_given(c.qih.sample_time),
+        robust_sample_time=_given(c.robust.sample_time),
+        n_ellipsoids=c.offline.n_ellipsoids,
+        u_max=float(bounds["u_max"][0]),
+        x_max=float(bounds["x_max"][0]),
     )
+
+
+def _given(value: float | None) -> float:
+    if value is None:  # pragma: no cover - the shipped file sets every setting
+        raise TypeError("arm.toml must set every controller setting of the paper")
+    return float(value)

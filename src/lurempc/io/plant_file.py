@@ -1,0 +1,690 @@
+r"""Plant files: a Lur'e plant, its constraints, cost and settings in TOML (schema ``lurempc.plant/1``).
+
+Read with the standard library's :mod:`tomllib`, written with ``tomli-w``; every key is
+documented in ``docs/plant-file.md``. Reading is strict: every error names the file, the
+line (where the parser or the key gives one), the key path and what was expected, and an
+unknown key is an error (a typo must not pass silently). A sector ``[plant.sector]`` with
+lower slopes β_lo ≠ 0 is reduced to [0, β_hi − β_lo] by the loop transformation
+A ← A + G diag(β_lo) H (:meth:`LureSystem.from_sector`); the file's nonlinearity is then
+simulated as γ − β_lo z.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import os
+import re
+import tomllib
+from collections.abc import Collection, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._documents import MAX_DIMENSION
+from .._files import read_bytes, write_text_atomic
+from .._schema import Where
+from .._validation import FloatArray, as_integer, as_symmetric, as_vector, frozen, positive_scalar, require_type
+from ..constraints import Constraints
+from ..errors import ArgumentError, LurempcError, PlantFileError
+from ..nonlinearities import SectorNonlinearity
+from ..system import LureSystem
+from .catalogue import build_nonlinearity, check_parameters
+
+__all__ = [
+    "SCHEMA", "MAX_PLANT_BYTES", "PlantFile", "SimulationSettings", "NonlinearitySpec", "ControllerSettings",
+    "LinearSettings", "TerminalSettings", "OfflineSettings", "RobustSettings", "QIHSettings", "load_plant",
+    "loads_plant", "dumps_plant", "write_plant",
+]  # fmt: skip
+
+SCHEMA = "lurempc.plant/1"
+"""The value of the key ``schema`` of every plant file this version reads and writes."""
+
+MAX_PLANT_BYTES = 2**20
+"""Default size limit of a plant file (1 MiB: a plant with n = 300 states in full precision)."""
+
+GRID_RTOL = 1e-9
+"""The QIH-NMPC's horizon must be an integer multiple of its sample time to this relative tolerance."""
+
+DIRECTIONS = ("major_axis", "x0")
+"""The named directions of the offline table's points (besides an explicit vector)."""
+
+
+# -- the settings ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class NonlinearitySpec:
+    """A member of the catalogue (:data:`lurempc.io.catalogue.NONLINEARITIES`) with its parameters.
+
+    Attributes
+    ----------
+    kind : str
+        E.g. ``"sin_plus_identity"``, ``"saturation"``, ``"worst_case"``.
+    parameters : mapping
+        The parameters given (checked); the others take their defaults when built.
+    """
+
+    kind: str
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "parameters", MappingProxyType(dict(self.parameters)))
+
+    def build(
+        self, system: LureSystem, *, sector_lower: ArrayLike | None = None, P: ArrayLike | None = None
+    ) -> SectorNonlinearity:
+        """The nonlinearity for ``system`` (see :func:`lurempc.io.catalogue.build_nonlinearity`)."""
+        return build_nonlinearity(self.kind, self.parameters, system, sector_lower=sector_lower, P=P)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationSettings:
+    """``[simulation]``: where a run starts, how long it lasts and the plant's true γ.
+
+    Attributes
+    ----------
+    x0 : ndarray, shape (n,)
+    t_final : float
+        Seconds, > 0.
+    nonlinearity : NonlinearitySpec
+    max_step : float
+        Largest integrator step, s (inf: the integrator's choice).
+    """
+
+    x0: FloatArray
+    t_final: float
+    nonlinearity: NonlinearitySpec
+    max_step: float = math.inf
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "x0", frozen(as_vector("x0", self.x0, None).copy()))
+        object.__setattr__(self, "t_final", positive_scalar("t_final", self.t_final))
+        if not (self.max_step == math.inf or positive_scalar("max_step", self.max_step) > 0):
+            raise ArgumentError(f"max_step must be > 0 or inf, got {self.max_step!r}")
+        require_type("nonlinearity", self.nonlinearity, NonlinearitySpec)
+
+
+@dataclass(frozen=True)
+class LinearSettings:
+    """``[controllers.linear]`` (Theorem 1): τ (None: the design's default)."""
+
+    tau: float | None = None
+
+
+@dataclass(frozen=True)
+class TerminalSettings:
+    """``[controllers.terminal]`` (Theorem 2): τ (None: a search over ``tau_bracket``), α_max."""
+
+    tau: float | None = None
+    alpha_max: float | None = None
+    tau_bracket: tuple[float, float] | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class OfflineSettings:
+    """``[controllers.offline]`` (Algorithm 1).
+
+    ``tau`` None takes Theorem 2's τ (``[controllers.terminal]``); ``direction`` is
+    ``"major_axis"`` (E_0's, the library's default), ``"x0"`` (the ray through
+    ``simulation.x0``, the paper's schedule) or a vector of n numbers.
+    """
+
+    tau: float | None = None
+    n_ellipsoids: int = 15
+    alpha_max: float | None = None
+    direction: str | FloatArray = "major_axis"
+
+
+@dataclass(frozen=True)
+class RobustSettings:
+    """``[controllers.robust]`` (Theorem 3): τ (None: Theorem 2's), the sample time, α floor."""
+
+    tau: float | None = None
+    sample_time: float | None = None
+    alpha_floor: float | None = None
+
+
+@dataclass(frozen=True)
+class QIHSettings:
+    """``[controllers.qih]`` (QIH-NMPC): horizon and sample time (s), NLP solver, JIT (None: auto)."""
+
+    horizon: float | None = None
+    sample_time: float | None = None
+    solver: str = "auto"
+    jit: bool | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class ControllerSettings:
+    """``[controllers.<name>]``: the optional settings of each controller."""
+
+    linear: LinearSettings = field(default_factory=LinearSettings)
+    terminal: TerminalSettings = field(default_factory=TerminalSettings)
+    offline: OfflineSettings = field(default_factory=OfflineSettings)
+    robust: RobustSettings = field(default_factory=RobustSettings)
+    qih: QIHSettings = field(default_factory=QIHSettings)
+
+
+@dataclass(frozen=True, eq=False)
+class PlantFile:
+    """A plant file in memory: what :func:`load_plant` returns and :func:`write_plant` writes.
+
+    Attributes
+    ----------
+    name : str
+    system : LureSystem
+        The plant every design and controller uses (loop-transformed if the file gives
+        ``[plant.sector]``: then ``system.A = declared_A + G diag(sector_lower) H`` and
+        ``system.beta = upper − lower``).
+    constraints : Constraints
+        The box rows of ``x_max``, ``u_max`` followed by the rows ``C``, ``D``.
+    Q, R : ndarray
+        The stage cost xᵀQx + uᵀRu (eq. 51, and the weights of Theorems 2–3).
+    simulation : SimulationSettings
+    controllers : ControllerSettings
+    description : str
+    sector_lower, declared_A : ndarray or None
+        The lower slopes of ``[plant.sector]`` and the A written in the file (None when
+        the file gives ``beta``).
+    source : str
+        The file it was read from ("" if built in Python).
+    """
+
+    name: str
+    system: LureSystem
+    constraints: Constraints
+    Q: FloatArray
+    R: FloatArray
+    simulation: SimulationSettings
+    controllers: ControllerSettings = field(default_factory=ControllerSettings)
+    description: str = ""
+    sector_lower: FloatArray | None = None
+    declared_A: FloatArray | None = None
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        require_type("system", self.system, LureSystem)
+        require_type("constraints", self.constraints, Constraints)
+        require_type("simulation", self.simulation, SimulationSettings)
+        require_type("controllers", self.controllers, ControllerSettings)
+        s = self.system
+        self.constraints.check_dimensions(s.n, s.m)
+        object.__setattr__(self, "Q", frozen(as_symmetric("Q", self.Q, s.n, definite="psd").copy()))
+        object.__setattr__(self, "R", frozen(as_symmetric("R", self.R, s.m, definite="pd").copy()))
+        as_vector("simulation.x0", self.simulation.x0, s.n)
+        if (self.sector_lower is None) != (self.declared_A is None):
+            raise ArgumentError("PlantFile: give both sector_lower and declared_A (a [plant.sector]) or neither")
+        if self.sector_lower is not None and self.declared_A is not None:
+            lo = frozen(as_vector("sector_lower", self.sector_lower, s.p).copy())
+            A0 = frozen(np.array(self.declared_A, dtype=float))
+            if A0.shape != s.A.shape or not np.array_equal(A0 + s.G @ np.diag(lo) @ s.H, s.A):
+                raise ArgumentError("PlantFile: system.A must equal declared_A + G diag(sector_lower) H")
+            object.__setattr__(self, "sector_lower", lo)
+            object.__setattr__(self, "declared_A", A0)
+
+    @property
+    def sector(self) -> tuple[FloatArray, FloatArray]:
+        """The declared sector (lower, upper) of the file's γ (lower = 0 for a file with ``beta``)."""
+        lo = np.zeros(self.system.p) if self.sector_lower is None else np.array(self.sector_lower)
+        return lo, lo + self.system.beta
+
+    def nonlinearity(self, spec: NonlinearitySpec | None = None, *, P: ArrayLike | None = None) -> SectorNonlinearity:
+        """The simulation nonlinearity (``spec``, default the file's) for :attr:`system`.
+
+        ``P`` is the certificate a ``worst_case`` member attacks.
+        """
+        chosen = self.simulation.nonlinearity if spec is None else spec
+        return chosen.build(self.system, sector_lower=self.sector_lower, P=P)
+
+    def __repr__(self) -> str:
+        s = self.system
+        return f"PlantFile({self.name!r}, n={s.n}, m={s.m}, p={s.p}, r={self.constraints.r})"
+
+
+# -- reading --------------------------------------------------------------------------------
+def load_plant(path: str | os.PathLike[str], *, max_bytes: int = MAX_PLANT_BYTES) -> PlantFile:
+    """Read and check a plant file (TOML, schema ``lurempc.plant/1``; see docs/plant-file.md).
+
+    Raises
+    ------
+    PlantFileError
+        If the file is larger than ``max_bytes``, not UTF-8 TOML, of another schema, or
+        any key is missing, unknown or invalid: one line naming the file, the line where
+        known, the key path and what was expected.
+    FileNotFoundError
+        If the file does not exist.
+    """
+    data = read_bytes(path, max_bytes=as_integer("max_bytes", max_bytes, 1), what="plant file", error=PlantFileError)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise PlantFileError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    return loads_plant(text, source=str(path))
+
+
+def loads_plant(text: str, *, source: str = "<plant file>") -> PlantFile:
+    """:func:`load_plant` of the text of a plant file (``source`` names it in messages)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        found = re.search(r"at line (\d+)", str(exc))
+        at = f":{found.group(1)}" if found else ""
+        raise PlantFileError(f"{source}{at}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise PlantFileError(f"{source}: the TOML is nested too deeply") from None
+    try:
+        return _parse_document(Where(source, "", PlantFileError), doc, source)
+    except PlantFileError as exc:
+        raise _with_line(exc, source, text) from None
+
+
+def _parse_document(where: Where, doc: dict[str, Any], source: str) -> PlantFile:
+    schema = doc.get("schema")
+    if schema != SCHEMA:
+        if "schema" not in doc:
+            raise where.fail(f"missing key 'schema': a plant file starts with schema = \"{SCHEMA}\"")
+        if isinstance(schema, str) and schema.startswith("lurempc.plant/"):
+            raise where.at("schema").fail(f"unsupported schema {schema!r}; this lurempc reads {SCHEMA!r}")
+        raise where.at("schema").fail(f"must be {SCHEMA!r}, got {schema!r}: not a lurempc plant file")
+    d = _table(
+        where,
+        doc,
+        required=("schema", "name", "plant", "constraints", "cost", "simulation"),
+        optional=("description", "controllers"),
+    )
+    system, lower, declared_A = _parse_plant(where.at("plant"), d["plant"])
+    n, m = system.n, system.m
+    Q, R = _parse_cost(where.at("cost"), d["cost"], n, m)
+    return PlantFile(
+        name=where.at("name").string(d["name"]),
+        description=where.at("description").string(d.get("description", ""), max_len=2000),
+        system=system,
+        constraints=_parse_constraints(where.at("constraints"), d["constraints"], n, m),
+        Q=Q,
+        R=R,
+        simulation=_parse_simulation(where.at("simulation"), d["simulation"], system, lower),
+        controllers=_parse_controllers(where.at("controllers"), d.get("controllers", {}), n),
+        sector_lower=lower,
+        declared_A=declared_A,
+        source=source,
+    )
+
+
+def _table(
+    where: Where, value: Any, *, required: Collection[str] = (), optional: Collection[str] = ()
+) -> Mapping[str, Any]:
+    """A table with the ``required`` keys and any ``optional`` ones; an unknown key (a typo) is reported first."""
+    known = [*required, *optional]
+    if isinstance(value, Mapping):
+        for key in value:
+            if key not in known:
+                close = difflib.get_close_matches(str(key), known, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else f"; expected one of {sorted(known)}"
+                raise where.at(str(key)).fail(f"unknown key {key!r}{hint}")
+    return where.mapping(value, required=required, optional=optional)
+
+
+def _slopes(where: Where, value: Any, p: int, *, positive: bool = True, allow_inf: bool = False) -> FloatArray:
+    """A number for every component, or a list of p numbers."""
+    if isinstance(value, list):
+        items = where.vector(value, p, allow_inf=allow_inf)
+        if positive:
+            for k, v in enumerate(items):
+                where.at(k).number(float(v), positive=True, allow_inf=allow_inf)
+        return items
+    return np.full(p, where.number(value, positive=positive, allow_inf=allow_inf))
+
+
+PLANT_KEYS = ("A", "B", "G", "H")
+PLANT_OPTIONAL = ("beta", "sector", "z_max", "state_names", "input_names", "state_units", "input_units")
+
+
+def _parse_plant(where: Where, value: Any) -> tuple[LureSystem, FloatArray | None, FloatArray | None]:
+    d = _table(where, value, required=PLANT_KEYS, optional=PLANT_OPTIONAL)
+    A = where.at("A").matrix(d["A"], (None, None))
+    n = A.shape[0]
+    if not 1 <= n <= MAX_DIMENSION or A.shape[1] != n:
+        raise where.at("A").fail(f"must be a square n x n matrix with 1 <= n <= {MAX_DIMENSION}, got {A.shape}")
+    B = where.at("B").matrix(d["B"], (n, None))
+    G = where.at("G").matrix(d["G"], (n, None))
+    m, p = B.shape[1], G.shape[1]
+    for key, size in (("B", m), ("G", p)):
+        if not 1 <= size <= MAX_DIMENSION:
+            raise where.at(key).fail(f"must have 1 to {MAX_DIMENSION} columns, got {size}")
+    H = where.at("H").matrix(d["H"], (p, n))
+    if "beta" in d and "sector" in d:
+        raise where.at("sector").fail(
+            "give the sector as beta = [...] (sector [0, beta]) or as [plant.sector], not both"
+        )
+    if "beta" not in d and "sector" not in d:
+        raise where.fail("missing key 'beta' (the sector [0, beta] of each nonlinearity) or a table [plant.sector]")
+    z_max = _slopes(where.at("z_max"), d["z_max"], p, allow_inf=True) if "z_max" in d else None
+    names = {
+        key: _names(where.at(key), d.get(key), n if key.startswith("state") else m, key) for key in PLANT_OPTIONAL[3:]
+    }
+    names = {k: v for k, v in names.items() if v is not None}
+    try:
+        if "beta" in d:
+            beta = _slopes(where.at("beta"), d["beta"], p)
+            return LureSystem(A, B, G, H, beta, z_max=z_max, **names), None, None
+        sec = where.at("sector")
+        s = _table(sec, d["sector"], required=("lower", "upper"))
+        lo = _slopes(sec.at("lower"), s["lower"], p, positive=False)
+        hi = _slopes(sec.at("upper"), s["upper"], p, positive=False)
+        bad = np.flatnonzero(hi <= lo)
+        if bad.size:
+            raise sec.at("upper").fail(
+                f"must exceed lower in every component; component(s) {bad.tolist()} have upper {hi[bad].tolist()} "
+                f"<= lower {lo[bad].tolist()}"
+            )
+        system = LureSystem.from_sector(A, B, G, H, beta_lo=lo, beta_hi=hi, z_max=z_max, **names)
+        return system, lo, A
+    except PlantFileError:
+        raise
+    except LurempcError as exc:
+        raise where.fail(str(exc)) from None
+
+
+def _names(where: Where, value: Any, size: int, key: str) -> list[str] | None:
+    if value is None:
+        return None
+    items = where.sequence(value)
+    if len(items) != size:
+        what = "state" if key.startswith("state") else "input"
+        raise where.fail(f"must be a list of {size} strings (one per {what}), got {len(items)}")
+    out = [where.at(k).string(v) for k, v in enumerate(items)]
+    if key.endswith("names"):
+        for k, v in enumerate(out):
+            if not v.strip():
+                raise where.at(k).fail("must be a non-empty name")
+            if v in out[:k]:
+                raise where.at(k).fail(f"the name {v!r} is used twice: names must be distinct")
+    return out
+
+
+def _bounds(where: Where, value: Any, size: int) -> list[float | None]:
+    """Box bounds > 0 (one number for all, or a list); inf means no bound."""
+    vals = _slopes(where, value, size, allow_inf=True)
+    return [None if math.isinf(v) else float(v) for v in vals]
+
+
+def _parse_constraints(where: Where, value: Any, n: int, m: int) -> Constraints:
+    d = _table(where, value, optional=("x_max", "u_max", "C", "D"))
+    x_max = _bounds(where.at("x_max"), d["x_max"], n) if "x_max" in d else [None] * n
+    u_max = _bounds(where.at("u_max"), d["u_max"], m) if "u_max" in d else [None] * m
+    parts: list[Constraints] = []
+    if any(b is not None for b in [*x_max, *u_max]):
+        parts.append(Constraints.box(n, m, x_max=x_max, u_max=u_max))
+    if "C" in d or "D" in d:
+        C = where.at("C").matrix(d["C"], (None, n)) if "C" in d else None
+        r = C.shape[0] if C is not None else None
+        D = where.at("D").matrix(d["D"], (r, m)) if "D" in d else np.zeros((r or 0, m))
+        C = np.zeros((D.shape[0], n)) if C is None else C
+        if C.shape[0] == 0:
+            raise where.at("C" if "C" in d else "D").fail("has no rows: remove it or give rows of C x + D u <= 1")
+        try:
+            parts.append(Constraints(C, D))
+        except LurempcError as exc:
+            raise where.at("C" if "C" in d else "D").fail(str(exc)) from None
+    if not parts:
+        raise where.fail("no constraint: give a finite bound in x_max or u_max, or rows C, D (C x + D u <= 1)")
+    return parts[0] if len(parts) == 1 else parts[0] & parts[1]
+
+
+def _weight(where: Where, value: Any, size: int, definite: str) -> FloatArray:
+    """A symmetric matrix, or a list of numbers for a diagonal one."""
+    if isinstance(value, list) and value and not isinstance(value[0], list):
+        M = np.diag(where.vector(value, size))
+    else:
+        M = where.matrix(value, (size, size))
+    try:
+        return as_symmetric(where.path.rsplit(".", 1)[-1], M, size, definite=definite)
+    except LurempcError as exc:
+        raise where.fail(str(exc)) from None
+
+
+def _parse_cost(where: Where, value: Any, n: int, m: int) -> tuple[FloatArray, FloatArray]:
+    d = _table(where, value, required=("Q", "R"))
+    return _weight(where.at("Q"), d["Q"], n, "psd"), _weight(where.at("R"), d["R"], m, "pd")
+
+
+def _parse_simulation(where: Where, value: Any, system: LureSystem, lower: FloatArray | None) -> SimulationSettings:
+    d = _table(where, value, required=("x0", "t_final", "nonlinearity"), optional=("max_step",))
+    nl = where.at("nonlinearity")
+    spec = _table(nl, d["nonlinearity"], required=("kind",), optional=_any_key(d["nonlinearity"]))
+    params = {k: v for k, v in spec.items() if k != "kind"}
+    chosen = NonlinearitySpec(spec["kind"], check_parameters(nl, spec["kind"], params, system.p))
+    if chosen.kind != "worst_case":
+        try:
+            chosen.build(system, sector_lower=lower)
+        except LurempcError as exc:
+            raise nl.fail(str(exc)) from None
+    return SimulationSettings(
+        x0=where.at("x0").vector(d["x0"], system.n),
+        t_final=where.at("t_final").number(d["t_final"], positive=True),
+        nonlinearity=chosen,
+        max_step=where.at("max_step").number(d.get("max_step", math.inf), positive=True, allow_inf=True),
+    )
+
+
+def _any_key(value: Any) -> list[str]:
+    """Every key of a table (its parameters are checked by the catalogue, naming the member)."""
+    return [str(k) for k in value] if isinstance(value, Mapping) else []
+
+
+CONTROLLER_SECTIONS = ("linear", "terminal", "offline", "robust", "qih")
+QIH_SOLVERS = ("auto", "sqp", "ipopt")
+
+
+def _opt(where: Where, d: Mapping[str, Any], key: str, read: str, **kw: Any) -> Any:
+    """``d[key]`` read by ``where.at(key).<read>(...)``, or None if absent."""
+    return getattr(where.at(key), read)(d[key], **kw) if key in d else None
+
+
+def _parse_controllers(where: Where, value: Any, n: int) -> ControllerSettings:
+    d = _table(where, value, optional=CONTROLLER_SECTIONS)
+    sec = {k: _table(where.at(k), d.get(k, {}), optional=_SECTION_KEYS[k]) for k in CONTROLLER_SECTIONS}
+    w = {k: where.at(k) for k in CONTROLLER_SECTIONS}
+    tau = {k: _opt(w[k], sec[k], "tau", "number", positive=True) for k in CONTROLLER_SECTIONS if k != "qih"}
+    return ControllerSettings(
+        linear=LinearSettings(tau=tau["linear"]),
+        terminal=TerminalSettings(
+            tau=tau["terminal"],
+            alpha_max=_opt(w["terminal"], sec["terminal"], "alpha_max", "number", positive=True),
+            tau_bracket=_bracket(w["terminal"].at("tau_bracket"), sec["terminal"].get("tau_bracket")),
+        ),
+        offline=OfflineSettings(
+            tau=tau["offline"],
+            n_ellipsoids=w["offline"].at("n_ellipsoids").integer(sec["offline"].get("n_ellipsoids", 15), minimum=1),
+            alpha_max=_opt(w["offline"], sec["offline"], "alpha_max", "number", positive=True),
+            direction=_direction(w["offline"].at("direction"), sec["offline"].get("direction", "major_axis"), n),
+        ),
+        robust=RobustSettings(
+            tau=tau["robust"],
+            sample_time=_opt(w["robust"], sec["robust"], "sample_time", "number", positive=True),
+            alpha_floor=_opt(w["robust"], sec["robust"], "alpha_floor", "number", minimum=0.0),
+        ),
+        qih=_parse_qih(w["qih"], sec["qih"]),
+    )
+
+
+_SECTION_KEYS = {
+    "linear": ("tau",),
+    "terminal": ("tau", "alpha_max", "tau_bracket"),
+    "offline": ("tau", "n_ellipsoids", "alpha_max", "direction"),
+    "robust": ("tau", "sample_time", "alpha_floor"),
+    "qih": ("horizon", "sample_time", "solver", "jit"),
+}
+
+
+def _bracket(where: Where, value: Any) -> tuple[float, float] | None:
+    if value is None:
+        return None
+    lo, hi = (where.at(k).number(v, positive=True) for k, v in enumerate(where.sequence(value, min_len=2, max_len=2)))
+    if not lo < hi:
+        raise where.fail(f"must be [low, high] with 0 < low < high, got {[lo, hi]}")
+    return lo, hi
+
+
+def _direction(where: Where, value: Any, n: int) -> str | FloatArray:
+    if isinstance(value, str):
+        return where.string(value, choices=DIRECTIONS)
+    v = where.vector(value, n)
+    if not np.any(v != 0.0):
+        raise where.fail('must be a nonzero vector, "x0" or "major_axis"')
+    return frozen(v)
+
+
+def _parse_qih(where: Where, d: Mapping[str, Any]) -> QIHSettings:
+    horizon = _opt(where, d, "horizon", "number", positive=True)
+    sample = _opt(where, d, "sample_time", "number", positive=True)
+    if horizon is not None and sample is not None:
+        N = round(horizon / sample)
+        if N < 1 or abs(N * sample - horizon) > GRID_RTOL * horizon:
+            raise where.at("horizon").fail(
+                f"must be an integer multiple (>= 1) of sample_time = {sample:g} (the prediction grid is the "
+                f"sampling grid), got {horizon:g}"
+            )
+    return QIHSettings(
+        horizon=horizon,
+        sample_time=sample,
+        solver=where.at("solver").string(d.get("solver", "auto"), choices=QIH_SOLVERS),
+        jit=_opt(where, d, "jit", "boolean"),
+    )
+
+
+# -- line numbers ---------------------------------------------------------------------------
+_HEADER = re.compile(r"^\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
+_KEY = re.compile(r"^([A-Za-z0-9_-]+|\"[^\"]*\"|'[^']*')\s*=")
+
+
+def _with_line(exc: PlantFileError, source: str, text: str) -> PlantFileError:
+    """The error with ``:<line>`` after the file name, where the key path's line is found."""
+    message = str(exc)
+    prefix = f"{source}: "
+    if not message.startswith(prefix):
+        return exc
+    path = message[len(prefix) :].split(": ", 1)[0]
+    keys = [k for k in re.sub(r"\[\d+\]", "", path).split(".") if k]
+    line = _locate(text, keys) if keys and " " not in path else None
+    if line is None:
+        return exc
+    return PlantFileError(f"{source}:{line}: {message[len(prefix) :]}")
+
+
+def _locate(text: str, keys: list[str]) -> int | None:
+    """The line of the key path ``keys``: a ``key =`` line under its table header, or the header."""
+    current: tuple[str, ...] = ()
+    header_line = None
+    for number, raw in enumerate(text.splitlines(), 1):
+        line = raw.strip()
+        head = _HEADER.match(line)
+        if head:
+            current = tuple(part.strip().strip("\"'") for part in head.group(1).split("."))
+            if list(current) == keys:
+                header_line = number
+            continue
+        key = _KEY.match(line)
+        depth = len(current)
+        if key and depth < len(keys) and list(current) == keys[:depth] and key.group(1).strip("\"'") == keys[depth]:
+            return number
+    return header_line
+
+
+# -- writing --------------------------------------------------------------------------------
+def _plain(value: Any) -> Any:
+    """Numbers, strings and nested lists for tomli-w."""
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return _plain(value.item())
+    if isinstance(value, float):
+        return value + 0.0  # -0.0 is written as 0.0
+    return value
+
+
+def plant_document(plant: PlantFile) -> dict[str, Any]:
+    """The plant file as a TOML-ready dict (schema ``lurempc.plant/1``)."""
+    require_type("plant", plant, PlantFile)
+    s = plant.system
+    section: dict[str, Any] = {
+        "A": _plain(s.A if plant.declared_A is None else plant.declared_A),
+        "B": _plain(s.B),
+        "G": _plain(s.G),
+        "H": _plain(s.H),
+    }
+    if plant.sector_lower is None:
+        section["beta"] = _plain(s.beta)
+    else:
+        lo, hi = plant.sector
+        section["sector"] = {"lower": _plain(lo), "upper": _plain(hi)}
+    section["z_max"] = _plain(s.z_max)
+    for key in ("state_names", "input_names", "state_units", "input_units"):
+        section[key] = list(getattr(s, key))
+    sim = plant.simulation
+    nonlinearity = {"kind": sim.nonlinearity.kind, **{k: _plain(v) for k, v in sim.nonlinearity.parameters.items()}}
+    doc: dict[str, Any] = {"schema": SCHEMA, "name": plant.name}
+    if plant.description:
+        doc["description"] = plant.description
+    doc["plant"] = section
+    doc["constraints"] = {"C": _plain(plant.constraints.C), "D": _plain(plant.constraints.D)}
+    doc["cost"] = {"Q": _plain(plant.Q), "R": _plain(plant.R)}
+    doc["simulation"] = {"x0": _plain(sim.x0), "t_final": sim.t_final, "max_step": sim.max_step}
+    doc["simulation"]["nonlinearity"] = nonlinearity
+    controllers = _controllers_document(plant.controllers)
+    if controllers:
+        doc["controllers"] = controllers
+    return doc
+
+
+def _controllers_document(c: ControllerSettings) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    defaults = ControllerSettings()
+    for name in CONTROLLER_SECTIONS:
+        settings, default = getattr(c, name), getattr(defaults, name)
+        keys = {}
+        for key in _SECTION_KEYS[name]:
+            value = getattr(settings, key)
+            if value is None or (isinstance(value, str | int) and value == getattr(default, key)):
+                continue
+            keys[key] = _plain(value)
+        if keys:
+            out[name] = keys
+    return out
+
+
+_ITEM = r'(?:[-+0-9.eEinf]+|"[^"\\\n]*")'
+_FLAT_LIST = re.compile(rf"\[\n(?:[ ]+{_ITEM},\n)+[ ]*\]")
+
+
+def dumps_plant(plant: PlantFile) -> str:
+    """The text of the plant file (TOML written by tomli-w, each row of numbers on one line).
+
+    The text is read back before it is returned: it must give the same document.
+    """
+    import tomli_w
+
+    doc = plant_document(plant)
+    raw = tomli_w.dumps(doc)
+    compact = _FLAT_LIST.sub(lambda found: "[" + ", ".join(re.findall(_ITEM, found.group(0))) + "]", raw)
+    body = compact if tomllib.loads(compact) == tomllib.loads(raw) else raw
+    return f"# lurempc plant file ({SCHEMA}); every key is described in docs/plant-file.md\n{body}"
+
+
+def write_plant(plant: PlantFile, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+    """Write a plant file atomically (an existing file only with ``overwrite``; never through a link).
+
+    Reading it back with :func:`load_plant` gives the same plant, constraints, cost and
+    settings, number for number (the box bounds are written as the rows C, D).
+
+    Raises
+    ------
+    OutputError
+        If ``path`` exists (without ``overwrite``), is a link, or its folder is missing.
+    """
+    return write_text_atomic(path, dumps_plant(plant), overwrite=overwrite)
