@@ -11,11 +11,11 @@ import sys
 from collections.abc import Sequence
 
 from .._version import __version__
-from . import _reproduce
+from . import _check, _design, _examples, _reproduce, _simulate
 
 __all__ = ["main", "build_parser"]
 
-SUBCOMMANDS = (_reproduce,)
+SUBCOMMANDS = (_reproduce, _examples, _check, _design, _simulate)
 """The modules that register a subcommand, in the order of ``lurempc --help``."""
 
 
