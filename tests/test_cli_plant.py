@@ -184,6 +184,22 @@ def test_check_fails_with_one_line_when_the_plant_cannot_be_controlled(work, cap
     assert err.count("\n") == 1 and err.startswith("lurempc: error: check failed: ") and problem in err
 
 
+def test_check_says_when_the_qih_nmpc_cannot_use_the_nonlinearity(work, capsys, tmp_path):
+    """A sector that holds only on the range |z1| <= 2: the QIH-NMPC checks its model on |z| <= 10."""
+    path = tmp_path / "local.toml"
+    path.write_text(
+        THREE_STATE.replace("lower = [-0.5, 0.0]", "lower = [0.2, 0.0]").replace(
+            "upper = [1.0, 1.0]", "upper = [1.2, 1.0]"
+        )
+    )
+    code, out, err = run(capsys, "check", str(path), "--json")
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["nonlinearity"]["in_sector"] and not s["nonlinearity"]["in_sector_wide"]
+    assert not s["controllers"]["qih"]["available"] and "|z| <= 10" in s["controllers"]["qih"]["needs"]
+    assert s["controllers"]["robust"]["available"]
+
+
 # -- lurempc design ----------------------------------------------------------------------------
 def test_design_terminal_is_the_librarys_theorem_2_design(work, arm_terminal):
     done = lurempc(

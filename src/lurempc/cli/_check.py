@@ -114,6 +114,8 @@ def _nonlinearity(plant: Any) -> dict[str, Any]:
     out["z_range"] = zr
     result = check_sector(gamma, s.beta, z_range=(-zr, zr), check=False)
     out |= {"in_sector": result.ok, "margin": result.margin, "message": result.message}
+    wide = check_sector(gamma, s.beta, z_range=(-FALLBACK_RANGE, FALLBACK_RANGE), check=False)
+    out["in_sector_wide"] = wide.ok  # the QIH-NMPC checks its model there, whatever the range
     lower = plant.sector[0]
     try:
         fitted = fit_sector(gamma, zr)
@@ -148,6 +150,10 @@ def _controllers(plant: Any, nonlinearity: dict[str, Any]) -> dict[str, dict[str
     qih_needs = []
     if not (nonlinearity.get("static") and nonlinearity.get("symbolic")):
         qih_needs.append("a static simulation.nonlinearity with a symbolic form (its prediction model)")
+    elif nonlinearity.get("in_sector_wide") is False:
+        qih_needs.append(
+            f"a prediction model in the sector on |z| <= {FALLBACK_RANGE:g} (the QIH-NMPC checks it there)"
+        )
     if c.qih.horizon is None or c.qih.sample_time is None:
         qih_needs.append("controllers.qih.horizon and sample_time")
     if not term:
@@ -169,13 +175,22 @@ def _vec(values: Any) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in np.asarray(values, dtype=float)) + "]"
 
 
+def _sectors(lower: Any, upper: Any, z_max: Any) -> str:
+    """``z1 in [lo, hi] z1 on |z1| <= z_max; ...`` per component."""
+    parts = []
+    for i, (lo, hi, zm) in enumerate(zip(lower, upper, z_max, strict=True)):
+        where = "" if zm is None or not np.isfinite(zm) else f" on |z{i + 1}| <= {zm:.6g}"
+        parts.append(f"gamma{i + 1} in [{lo:.6g}, {hi:.6g}] z{i + 1}{where}")
+    return "; ".join(parts)
+
+
 def _rows(s: dict[str, Any]) -> list[tuple[str, str]]:
     d, sec, st, nl = s["dimensions"], s["sector"], s["stabilizable"], s["nonlinearity"]
     yes = {True: "yes", False: "NO"}
     rows = [
         ("dimensions", f"n = {d['n']} states, m = {d['m']} inputs, p = {d['p']} nonlinearities"),
         ("constraints", f"{d['constraint_rows']} rows c'x + d'u <= 1 (+ {d['range_rows']} rows of the sector's range)"),
-        ("sector", f"[{_vec(sec['lower'])}, {_vec(sec['upper'])}] on |z| <= {_vec(sec['z_max'])}"),
+        ("sector", _sectors(sec["lower"], sec["upper"], sec["z_max"])),
         ("stabilizable: (A, B)", yes[st["linear_part"]]),
         ("stabilizable: A + G diag(beta) H", yes[st["upper_edge"]]),
         (f"stabilizable: all {st['plants_checked']} vertex plants", yes[st["all"]]),
@@ -186,8 +201,8 @@ def _rows(s: dict[str, Any]) -> list[tuple[str, str]]:
     else:
         rows.append(("in the declared sector", "yes" if nl["in_sector"] else f"NO: {nl['message']}"))
         fit = nl.get("fitted")
-        fit_text = f"[{_vec(fit['lower'])}, {_vec(fit['upper'])}]" if fit else nl.get("fit_message", "")
-        rows.append((f"fitted sector on |z| <= {_vec(nl['z_range'])}", fit_text))
+        text = _sectors(fit["lower"], fit["upper"], nl["z_range"]) if fit else nl.get("fit_message", "")
+        rows.append(("fitted sector", text))
     for name, entry in s["controllers"].items():
         rows.append((f"controller {name}", "available" if entry["available"] else f"needs {entry['needs']}"))
     return rows

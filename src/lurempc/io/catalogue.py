@@ -59,6 +59,13 @@ REQUIRED = "required"
 
 
 @dataclass(frozen=True)
+class FromPlant:
+    """A default taken from the plant: ``"beta"`` (its upper slopes) or ``"z_max"`` (its range)."""
+
+    key: str
+
+
+@dataclass(frozen=True)
 class Parameter:
     """One parameter of a member: how it is read, its default and what it means."""
 
@@ -133,7 +140,7 @@ def _start(where: Where, value: Any, p: int) -> str | tuple[str, ...]:
     return where.string(value, choices=("upper", "lower"))
 
 
-BETA = Parameter(_slopes, "beta", "slope(s) β_i > 0; default the plant's upper slopes")
+BETA = Parameter(_slopes, FromPlant("beta"), "slope(s) β_i > 0; default the plant's upper slopes")
 
 
 def _members() -> dict[str, Member]:
@@ -146,7 +153,7 @@ def _members() -> dict[str, Member]:
             "identity_minus_sin",
             "z - sin z, in [0, 1 - sin(z_max)/z_max] on |z| <= z_max (a flexible joint)",
             _identity_minus_sin,
-            z_max=Parameter(_range, "z_max", "the range z_max > 0 (inf: global); default the plant's z_max"),
+            z_max=Parameter(_range, FromPlant("z_max"), "the range z_max > 0 (inf: global); default the plant's z_max"),
         ),
         member("tanh", "beta tanh z, in [0, beta] (a softening spring)", _tanh, beta=BETA),
         member(
@@ -311,7 +318,7 @@ def build_nonlinearity(
         elif spec.default == REQUIRED:
             raise ArgumentError(f"the nonlinearity {kind!r} needs the parameter {key!r} ({spec.meaning})")
         else:
-            values[key] = defaults.get(spec.default, spec.default) if isinstance(spec.default, str) else spec.default
+            values[key] = defaults[spec.default.key] if isinstance(spec.default, FromPlant) else spec.default
     if member.edge:
         return member.factory(system, P, **values)
     gamma = member.factory(system, P, **values)
