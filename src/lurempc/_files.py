@@ -239,6 +239,9 @@ def staged_output(target: str | os.PathLike[str], *, force: bool = False) -> Ite
     owned = _claim(path, force=force)
     base = path.parent if os.access(path.parent, os.W_OK | os.X_OK) else path
     staging = Path(tempfile.mkdtemp(dir=base, prefix=f".{path.name}.lurempc-staging-"))
+    umask = os.umask(0)
+    os.umask(umask)
+    staging.chmod(0o777 & ~umask)  # mkdtemp's 0700 would become the results folder's mode
     try:
         folder = OutputFolder(staging, set())
         yield folder

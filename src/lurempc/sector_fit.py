@@ -359,7 +359,9 @@ class ShiftedNonlinearity(SectorNonlinearity):
 
     Accepts z of shape (p,) or (..., p) like every :class:`SectorNonlinearity` (a γ that takes
     only (p,) points is called row by row), and has a CasADi ``symbolic`` form when γ has one.
-    The sector is guaranteed on the fitted range only (``z_max``), not for all z.
+    The sector is guaranteed on the fitted range only (``z_max``), not for all z. A γ that
+    depends on time or state (a :class:`SectorNonlinearity` with ``static = False``) keeps
+    doing so: :meth:`evaluate` subtracts ``lower·z`` from its ``evaluate(t, x, z)``.
 
     Parameters
     ----------
@@ -393,6 +395,14 @@ class ShiftedNonlinearity(SectorNonlinearity):
         super().__init__(hi - lo, z_max=z_max)
         self.lower: FloatArray = frozen(lo)
         self.gamma, self.vectorized = gamma, bool(vectorized)
+        self.static = bool(getattr(gamma, "static", True))
+
+    def evaluate(self, t: float, x: FloatArray, z: FloatArray) -> FloatArray:
+        """γ̃ at time t and state x (z = H x): γ's own ``evaluate`` for members that depend on them."""
+        if self.static:
+            return self(z)
+        z_ = self._z(z)
+        return np.asarray(self.gamma.evaluate(t, x, z_), dtype=float) - self.lower * z_
 
     def __call__(self, z: ArrayLike) -> FloatArray:
         z_ = self._z(z)

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._schema import Where
-from .._validation import FloatArray, frozen
+from .._validation import FloatArray
 from ..errors import ArgumentError, PlantFileError
 from ..nonlinearities import (
     DeadZone,
@@ -42,10 +42,10 @@ from ..nonlinearities import (
     UpperEdge,
     WorstCase,
 )
+from ..sector_fit import ShiftedNonlinearity
 from ..system import LureSystem
 
 __all__ = [
-    "LoopTransformed",
     "Member",
     "Parameter",
     "NONLINEARITIES",
@@ -324,44 +324,7 @@ def build_nonlinearity(
     gamma = member.factory(system, P, **values)
     if not np.any(lower != 0.0):
         return gamma
-    return LoopTransformed(gamma, lower, system.z_max)
-
-
-class LoopTransformed(SectorNonlinearity):
-    r"""γ̃(z) = γ(z) − β_lo z: a file's γ in the sector [β_lo, β_hi] seen by the transformed plant.
-
-    The nonlinearity of :meth:`LureSystem.from_sector`'s plant, in [0, β_hi − β_lo] where
-    γ is in [β_lo, β_hi]; static, with a symbolic form, when γ is.
-
-    Parameters
-    ----------
-    gamma : SectorNonlinearity
-        The file's γ (its ``beta`` is taken as β_hi).
-    lower : array_like, shape (p,)
-        β_lo.
-    z_max : array_like, shape (p,)
-        The range where the sector holds (inf: everywhere).
-    """
-
-    _repr_keys = ("gamma", "lower")
-
-    def __init__(self, gamma: SectorNonlinearity, lower: ArrayLike, z_max: ArrayLike) -> None:
-        lo = np.asarray(lower, dtype=float)
-        super().__init__(np.maximum(gamma.beta - lo, np.finfo(float).tiny), z_max=z_max)
-        self.gamma, self.lower = gamma, frozen(lo.copy())
-        self.static = gamma.static
-
-    def __call__(self, z: ArrayLike) -> FloatArray:
-        z_ = self._z(z)
-        return np.asarray(self.gamma(z_), dtype=float) - self.lower * z_
-
-    def evaluate(self, t: float, x: FloatArray, z: FloatArray) -> FloatArray:
-        z_ = self._z(z)
-        return np.asarray(self.gamma.evaluate(t, x, z_), dtype=float) - self.lower * z_
-
-    def symbolic(self, z: Any) -> Any:
-        ca, _ = self._casadi(z)
-        return self.gamma.symbolic(z) - ca.DM(self.lower) * z
+    return ShiftedNonlinearity(gamma, lower, gamma.beta, system.z_max, vectorized=True)
 
 
 def parse_choice(text: str, p: int, source: str = "--nonlinearity") -> tuple[str, dict[str, Any]]:
