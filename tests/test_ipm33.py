@@ -139,7 +139,7 @@ def test_a_failed_build_falls_back_with_the_reason(monkeypatch, tmp_path):
     monkeypatch.setattr(_ipm33, "compile_shared_library", broken)
     lib, note = load_library()
     assert lib is None and "could not be compiled" in note and "something" in note
-    assert list((tmp_path / "ipm33").iterdir()) == []  # no half entry
+    assert [p for p in (tmp_path / "ipm33").iterdir() if p.suffix != ".lock"] == []  # no half entry (a lock may stay)
 
 
 def test_the_cache_key_follows_source_compiler_and_flags(monkeypatch, tmp_path):
