@@ -19,11 +19,17 @@ Members that depend on time or state (``static = False``; call ``evaluate(t, x, 
 - :class:`WorstCase`: the adversary of a certificate P, maximising d/dt xᵀPx.
 
 :func:`lurempc.check_sector` tests numerically that any function lies in a sector.
+
+Batch evaluation (for simulators that advance many runs at once): every member has
+``evaluate_many(t, x, z)`` (one member at N points), ``jump_times(t_final)`` (the instants
+at which it jumps in time) and ``stack_key()``; members with equal keys are evaluated
+together, one member per row, by ``type(member).stack(members)`` (a :class:`MemberStack`).
+:class:`InForceWorstCase` is the adversary of whatever certificate the controller applies.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
 from typing import Any
 
 import numpy as np
@@ -35,11 +41,67 @@ from .system import LureSystem
 
 __all__ = [
     "SectorNonlinearity", "SinPlusIdentity", "IdentityMinusSin", "Tanh", "Saturation", "DeadZone", "LowerEdge",
-    "UpperEdge", "RandomSmooth", "Switching", "WorstCase",
+    "UpperEdge", "RandomSmooth", "Switching", "WorstCase", "InForceWorstCase", "MemberStack", "RowEvaluator",
 ]  # fmt: skip
 
 SWITCH_TOL = 1e-9
 """Fraction of a period by which a time just below a switching instant counts as reached."""
+
+RowEvaluator = Callable[[FloatArray, FloatArray, FloatArray], FloatArray]
+"""γ of several members, one per row: ``(t (b,), x (b, n), z (b, p)) -> (b, p)``."""
+
+
+class MemberStack:
+    """Members evaluated together, one member per row (see :meth:`SectorNonlinearity.stack`).
+
+    Attributes
+    ----------
+    members : tuple
+        The stacked members, in the order given.
+    piecewise : bool
+        True when every member is constant in time between its :meth:`~SectorNonlinearity.jump_times`
+        (:class:`Switching`): the evaluator may then be given any time of the current piece, e.g.
+        its start, so that a Runge–Kutta stage at the very end of a piece still sees that piece.
+    """
+
+    def __init__(
+        self, members: Sequence[SectorNonlinearity], select: Callable[[Any], RowEvaluator], *, piecewise: bool = False
+    ) -> None:
+        self.members = tuple(members)
+        self._select = select
+        self.piecewise = bool(piecewise)
+
+    def select(self, positions: ArrayLike) -> RowEvaluator:
+        """The evaluator of ``members[positions[i]]`` at row i (positions: integer array, shape (b,))."""
+        pos = np.asarray(positions, dtype=np.intp).reshape(-1)
+        if pos.size and (pos.min() < 0 or pos.max() >= len(self.members)):
+            raise ArgumentError(f"positions must lie in [0, {len(self.members)}), got {pos.min()}..{pos.max()}")
+        return self._select(pos)
+
+    def __len__(self) -> int:
+        return len(self.members)
+
+
+def _rows_of(fns: Sequence[Callable[[float, FloatArray, FloatArray], ArrayLike]], p: int) -> RowEvaluator:
+    """An evaluator calling one member's ``evaluate`` per row (the general, slow path)."""
+
+    def evaluate(t: FloatArray, x: FloatArray, z: FloatArray) -> FloatArray:
+        out = np.empty((len(fns), p))
+        for i, fn in enumerate(fns):
+            out[i] = fn(float(t[i]), x[i], z[i])
+        return out
+
+    return evaluate
+
+
+def _check_members(cls: type, members: Sequence[Any]) -> list[Any]:
+    """The members of one :meth:`SectorNonlinearity.stack` call: a non-empty list of ``cls`` with one key."""
+    out = list(members)
+    if not out or not all(isinstance(m, cls) for m in out):
+        raise ArgumentTypeError(f"members must be a non-empty sequence of {cls.__name__}")
+    if any(m.stack_key() != out[0].stack_key() for m in out):
+        raise ArgumentError("members must have equal stack_key() to be stacked; group them by their keys first")
+    return out
 
 
 def _params(names: Sequence[str], *values: ArrayLike) -> list[FloatArray]:
@@ -110,6 +172,38 @@ class SectorNonlinearity:
     def symbolic(self, z: Any) -> Any:
         """A CasADi expression of γ(z) for a (p, 1) SX/MX symbol z."""
         raise NotImplementedError(f"{type(self).__name__} has no symbolic form")
+
+    def evaluate_many(self, t: ArrayLike, x: ArrayLike, z: ArrayLike) -> FloatArray:
+        """γ at N points at once: t (N,), x (N, n), z = H x (N, p) -> (N, p)."""
+        z_ = self._z(z)
+        if self.static:
+            return np.asarray(self(z_), dtype=float)
+        t_, x_ = np.asarray(t, dtype=float).reshape(-1), np.asarray(x, dtype=float)
+        return np.stack(
+            [np.asarray(self.evaluate(float(ti), xi, zi), dtype=float) for ti, xi, zi in zip(t_, x_, z_, strict=True)]
+        )
+
+    def jump_times(self, t_final: float) -> FloatArray:
+        """The instants in (0, t_final) at which γ jumps in time (none for a continuous member)."""
+        return np.zeros(0)
+
+    def stack_key(self) -> Hashable:
+        """Members with equal keys can be evaluated together by one :meth:`stack` (here: the same object)."""
+        return (type(self), id(self))
+
+    @classmethod
+    def stack(cls, members: Sequence[SectorNonlinearity]) -> MemberStack:
+        """The members (equal :meth:`stack_key`) as one evaluator, one member per row.
+
+        The default evaluates one shared object on all rows at once (:meth:`evaluate_many`)
+        and distinct objects row by row; subclasses stack their coefficients instead.
+        """
+        members = _check_members(cls, members)
+        first = members[0]
+        if all(m is first for m in members):
+            return MemberStack(members, lambda pos: first.evaluate_many)
+        fns = [m.evaluate for m in members]
+        return MemberStack(members, lambda pos: _rows_of([fns[i] for i in pos], first.p))
 
     def __repr__(self) -> str:
         args = {k: getattr(self, k) for k in self._repr_keys}
@@ -351,6 +445,28 @@ class RandomSmooth(SectorNonlinearity):
     def __call__(self, z: ArrayLike) -> FloatArray:
         return self.beta * self._z(z) * self.slope(z)
 
+    def stack_key(self) -> Hashable:
+        """Members with the same p and number of terms stack, whatever their seeds."""
+        return (RandomSmooth, self.p, self.n_terms)
+
+    @classmethod
+    def stack(cls, members: Sequence[SectorNonlinearity]) -> MemberStack:
+        """Coefficients stacked per member (runs, p, terms): one evaluation serves every seed."""
+        ms: list[RandomSmooth] = _check_members(cls, members)
+        a, om, ph = (np.stack([getattr(m, k) for m in ms]) for k in ("_a", "_omega", "_phi"))
+        c, beta = np.stack([m._c for m in ms]), np.stack([m.beta for m in ms])
+
+        def select(pos: Any) -> RowEvaluator:
+            a_, om_, ph_, c_, b_ = a[pos], om[pos], ph[pos], c[pos], beta[pos]
+
+            def evaluate(t: FloatArray, x: FloatArray, z: FloatArray) -> FloatArray:
+                arg = c_ + np.sum(a_ * np.sin(om_ * z[..., None] + ph_), axis=-1)
+                return b_ * z * (0.5 * (1.0 + np.tanh(0.5 * arg)))  # as __call__, row by row
+
+            return evaluate
+
+        return MemberStack(ms, select)
+
     def symbolic(self, z: Any) -> Any:
         ca, b = self._casadi(z)
         arg = ca.DM(self._c)
@@ -418,6 +534,40 @@ class Switching(_Varying):
     def evaluate(self, t: float, x: Any, z: ArrayLike) -> FloatArray:
         return np.where(self.upper(t), self.beta * self._z(z), 0.0)
 
+    def evaluate_many(self, t: ArrayLike, x: ArrayLike, z: ArrayLike) -> FloatArray:
+        """γ at N times t (N,) and points z (N, p) (x is not used)."""
+        t_ = np.asarray(t, dtype=float).reshape(-1, 1)
+        k = np.floor(t_ / self.period + SWITCH_TOL).astype(np.int64)
+        upper = np.where(k % 2 == 0, self._upper_first, ~self._upper_first)
+        return np.where(upper, self.beta * self._z(z), 0.0)
+
+    def jump_times(self, t_final: float) -> FloatArray:
+        """The switching instants in (0, t_final) (:meth:`switch_times`)."""
+        return self.switch_times(t_final)
+
+    def stack_key(self) -> Hashable:
+        """Members with the same p stack, whatever their periods and starts."""
+        return (Switching, self.p)
+
+    @classmethod
+    def stack(cls, members: Sequence[SectorNonlinearity]) -> MemberStack:
+        """Per-member period, start edges and β; piecewise constant in time (``piecewise=True``)."""
+        ms: list[Switching] = _check_members(cls, members)
+        period = np.array([m.period for m in ms])
+        first = np.stack([m._upper_first for m in ms])
+        beta = np.stack([m.beta for m in ms])
+
+        def select(pos: Any) -> RowEvaluator:
+            per, fst, b_ = period[pos], first[pos], beta[pos]
+
+            def evaluate(t: FloatArray, x: FloatArray, z: FloatArray) -> FloatArray:
+                k = np.floor(t / per + SWITCH_TOL).astype(np.int64)
+                return np.where(np.where((k % 2 == 0)[:, None], fst, ~fst), b_ * z, 0.0)
+
+            return evaluate
+
+        return MemberStack(ms, select, piecewise=True)
+
 
 class WorstCase(_Varying):
     r"""The adversary of a quadratic certificate: γ maximising d/dt xᵀPx in the sector.
@@ -456,4 +606,69 @@ class WorstCase(_Varying):
         if x_.ndim == 0 or x_.shape[-1] != self.P.shape[0]:
             raise DimensionError(f"x must have shape ({self.P.shape[0]},) or (..., n), got {x_.shape}")
         w = 2.0 * (x_ @ self._PG)  # (2 Gᵀ P x)ᵀ, shape (..., p)
+        return np.where(w * z_ > 0.0, self.beta * z_, 0.0)
+
+    def evaluate_many(self, t: ArrayLike, x: ArrayLike, z: ArrayLike) -> FloatArray:
+        """γ at N states x (N, n) with z = H x (N, p) (t is not used)."""
+        return self.evaluate(0.0, x, z)
+
+    def stack_key(self) -> Hashable:
+        """Members of the same dimensions stack, whatever their P."""
+        return (WorstCase, self.P.shape[0], self.p)
+
+    @classmethod
+    def stack(cls, members: Sequence[SectorNonlinearity]) -> MemberStack:
+        """P G and β stacked per member."""
+        ms: list[WorstCase] = _check_members(cls, members)
+        PG, beta = np.stack([m._PG for m in ms]), np.stack([m.beta for m in ms])
+
+        def select(pos: Any) -> RowEvaluator:
+            PG_, b_ = PG[pos], beta[pos]
+
+            def evaluate(t: FloatArray, x: FloatArray, z: FloatArray) -> FloatArray:
+                w = 2.0 * np.einsum("bn,bnp->bp", x, PG_)
+                return np.where(w * z > 0.0, b_ * z, 0.0)
+
+            return evaluate
+
+        return MemberStack(ms, select)
+
+
+class InForceWorstCase(_Varying):
+    r"""The adversary of the certificate *in force*: :class:`WorstCase` for the P applied now.
+
+    At each instant γ_i = β_i z_i if ``(2 Gᵀ P x)_i z_i > 0`` else 0, where xᵀPx ≤ α is
+    the certificate of the law the controller applies at that moment (Theorem 1's E, the
+    offline table's E_j, the robust NMPC's E_k; see
+    :func:`lurempc.control.base.certificate_in_force`), so it maximises d/dt xᵀPx for the
+    very P whose decrease the controller relies on. Without a certificate γ = 0. Only a
+    simulator knows the law in force: :func:`~lurempc.simulate` and
+    :func:`~lurempc.simulate_batch` evaluate it through :meth:`evaluate_against`.
+
+    Parameters
+    ----------
+    system : LureSystem
+        Supplies G and β.
+    """
+
+    def __init__(self, system: LureSystem) -> None:
+        if not isinstance(system, LureSystem):
+            raise ArgumentTypeError(f"system must be a LureSystem, got {type(system).__name__}")
+        super().__init__(system.beta)
+        self.G: FloatArray = system.G
+
+    def evaluate(self, t: float, x: ArrayLike, z: ArrayLike) -> FloatArray:
+        raise ArgumentTypeError(
+            "InForceWorstCase needs the certificate in force: simulate it with lurempc.simulate or "
+            "lurempc.simulate_batch, or evaluate WorstCase(system, P) for a given P"
+        )
+
+    def evaluate_against(self, P: ArrayLike | None, x: ArrayLike, z: ArrayLike) -> FloatArray:
+        """γ at x (..., n), z = H x (..., p) against P (n, n), or one P per row (b, n, n); None: 0."""
+        z_ = self._z(z)
+        if P is None:
+            return np.zeros_like(z_)
+        P_, x_ = np.asarray(P, dtype=float), np.asarray(x, dtype=float)
+        Px = np.einsum("...ij,...j->...i", P_, x_) if P_.ndim == 3 else x_ @ P_
+        w = 2.0 * (Px @ self.G)  # (2 Gᵀ P x)ᵀ
         return np.where(w * z_ > 0.0, self.beta * z_, 0.0)
