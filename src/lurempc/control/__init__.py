@@ -1,6 +1,6 @@
 """Controllers implementing the :class:`Controller` protocol."""
 
-from .base import ControlLaw, Controller, sampling_instants
+from .base import ControlLaw, Controller, QuadraticSwitch, certificate_in_force, sampling_instants
 from .linear import LinearFeedback
 from .offline_mpc import OfflineMPC
 from .qih_nmpc import QIHNMPC, QIHPlan
@@ -13,6 +13,8 @@ __all__ = [
     "OfflineMPC",
     "QIHNMPC",
     "QIHPlan",
+    "QuadraticSwitch",
     "RobustMPC",
+    "certificate_in_force",
     "sampling_instants",
 ]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 from numpy.typing import ArrayLike
 
 from .._validation import FloatArray, as_bool, as_matrix, frozen, require_type
@@ -52,7 +54,14 @@ class LinearFeedback:
                 raise DimensionError(f"region is {region.n}-dimensional but K has {self.K.shape[1]} columns")
         self.region = region
         self.certified_for: tuple[LureSystem, Constraints] | None = None
-        self._law = ControlLaw(gain=self.K, info={"fallback": False})
+        self._laws: tuple[ControlLaw, ...]
+        if region is None:
+            self._laws = (ControlLaw(gain=self.K, info={"fallback": False}),) * 2
+        else:
+            self._laws = tuple(
+                ControlLaw(gain=self.K, info=MappingProxyType({"fallback": False, "certified": ok}), certificate=region)
+                for ok in (False, True)
+            )
         self._started = False
 
     @classmethod
@@ -83,16 +92,23 @@ class LinearFeedback:
         self._started = False
 
     def law(self, t: float, x: FloatArray | None) -> ControlLaw:
-        """Always u = K x (after checking the first state of a run against ``region``)."""
-        if not self._started and self.region is not None and x is not None:
-            if not self.region.contains(x, rtol=REGION_RTOL):
+        """Always u = K x (after checking the first state of a run against ``region``).
+
+        With a ``region`` the law carries it as its ``certificate``, and ``info['certified']``
+        says whether x lies in it (False at a later sampling instant means the state left
+        the certified ellipsoid, possible only for a plant outside the sector).
+        """
+        inside = True
+        if self.region is not None and x is not None:
+            inside = bool(self.region.contains(x, rtol=REGION_RTOL))
+            if not self._started and not inside:
                 raise OutsideRegionError(
                     f"x = {x} lies outside the law's certified ellipsoid (xᵀPx = {self.region.value(x):.6g} "
                     f"> alpha = {self.region.alpha:.6g}): Theorem 1's guarantees do not hold from there. "
                     "Start inside, or use LinearFeedback(K) without region to simulate anyway."
                 )
         self._started = True
-        return self._law
+        return self._laws[inside]
 
     def __repr__(self) -> str:
         return f"LinearFeedback(K={self.K.tolist()}, sample_time={self._sample_time})"

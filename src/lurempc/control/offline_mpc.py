@@ -6,17 +6,17 @@ that contains x (eq. 43) and apply u = K_j x (44); in E_{N−1} keep K_{N−1} (
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from types import MappingProxyType
 
 import numpy as np
 
 from .._validation import FloatArray, require_type
+from ..ellipsoid import Ellipsoid
 from ..errors import OutsideRegionError
 from ..lookup import LookupTable, bisect_index
-from .base import ControlLaw, SampleTime, as_state, check_sample_time
+from .base import ControlLaw, QuadraticSwitch, SampleTime, as_state, check_sample_time
 
-__all__ = ["OfflineMPC", "EXIT_RTOL"]
+__all__ = ["OfflineMPC", "EXIT_RTOL", "table_switch"]
 
 EXIT_RTOL = 1e-6
 """In continuous mode, leaving E_j by more than this relative margin (possible only for a
@@ -84,16 +84,14 @@ class OfflineMPC:
         self.certified_for = (table.system, table.constraints)
         self._n, self._N = table.system.n, table.n_ellipsoids
         self._levels: list[float] = table.levels.tolist()
+        self._ellipsoids = tuple(Ellipsoid(table.P[j], float(table.alpha[j])) for j in range(self._N))
         self._laws = tuple(tuple(self._make_law(j, restarted) for j in range(self._N)) for restarted in (False, True))
         self._index = 0
 
     def _make_law(self, j: int, restarted: bool) -> ControlLaw:
-        info = MappingProxyType({"index": j, "fallback": False, "restarted": restarted})
-        switch: Callable[[FloatArray], float] | None = None
-        if self._sample_time is None:
-            nxt = None if j == self._N - 1 else (np.array(self.table.P[j + 1]), float(self.table.alpha[j + 1]))
-            switch = _switch(np.array(self.table.P[j]), float(self.table.alpha[j]), nxt)
-        return ControlLaw(gain=self.table.K[j], switch=switch, info=info)
+        info = MappingProxyType({"index": j, "fallback": False, "restarted": restarted, "certified": True})
+        switch = None if self._sample_time is not None else table_switch(self.table, j)
+        return ControlLaw(gain=self.table.K[j], switch=switch, info=info, certificate=self._ellipsoids[j])
 
     @property
     def sample_time(self) -> SampleTime:
@@ -120,8 +118,9 @@ class OfflineMPC:
         Returns
         -------
         ControlLaw
-            ``gain`` K_j, ``switch`` (continuous mode, j < N−1), and
-            ``info = {'index': j, 'fallback': False, 'restarted': bool}``.
+            ``gain`` K_j, ``switch`` (continuous mode: a :class:`QuadraticSwitch`, see
+            :func:`table_switch`), ``certificate`` E_j, and
+            ``info = {'index': j, 'fallback': False, 'restarted': bool, 'certified': True}``.
 
         Raises
         ------
@@ -153,9 +152,17 @@ class OfflineMPC:
         return f"OfflineMPC(N={self._N}, sample_time={self._sample_time})"
 
 
-def _switch(P_j: FloatArray, a_j: float, inner: tuple[FloatArray, float] | None) -> Callable[[FloatArray], float]:
-    """g(x), crossing 0 from above when x enters E_{j+1} (or leaves E_j, impossible for γ in the sector)."""
-    if inner is None:
-        return lambda x: 1.0 + EXIT_RTOL - float(x @ P_j @ x) / a_j
-    P_next, a_next = inner
-    return lambda x: min(float(x @ P_next @ x) / a_next - 1.0, 1.0 + EXIT_RTOL - float(x @ P_j @ x) / a_j)
+def table_switch(table: LookupTable, j: int) -> QuadraticSwitch:
+    """The switch of law j in continuous mode: g(x) = min(xᵀP_{j+1}x/α_{j+1} − 1, 1 + EXIT_RTOL − xᵀP_jx/α_j).
+
+    It crosses 0 from above when x enters E_{j+1} (none for j = N−1) or leaves E_j by
+    more than EXIT_RTOL (impossible for γ in the sector).
+    """
+    exit_j = (np.array(table.P[j]), float(table.alpha[j]), -1.0, 1.0 + EXIT_RTOL)
+    terms = (
+        [exit_j]
+        if j == table.n_ellipsoids - 1
+        else [(np.array(table.P[j + 1]), float(table.alpha[j + 1]), 1.0, -1.0), exit_j]
+    )
+    P, alpha, sign, offset = zip(*terms, strict=True)
+    return QuadraticSwitch(P=np.stack(P), alpha=np.array(alpha), sign=np.array(sign), offset=np.array(offset))
