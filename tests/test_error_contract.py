@@ -393,6 +393,36 @@ CASES = [
         lm.ArgumentError,
         "png",
     ),
+    (
+        "simulate",
+        "gamma of the wrong shape after t = 0",
+        lambda: _run(nonlinearity=type("G", (), {"evaluate": lambda self, t, x, z: z if t == 0 else np.zeros(2)})()),
+        lm.DimensionError,
+        "nonlinearity returned shape (2,)",
+    ),
+    ("simulate", "complex gamma", lambda: _run(nonlinearity=lambda z: z + 1e-3j), lm.ArgumentError, "complex"),
+    (
+        "simulate",
+        "t_final absurd for a continuous law with max_step",
+        lambda: _run(t_final=1e12, max_step=0.01),
+        lm.ArgumentError,
+        "t_final",
+    ),
+    ("InForceWorstCase", "system not a plant", lambda: lm.InForceWorstCase("s"), lm.ArgumentTypeError, "system"),
+    (
+        "QuadraticSwitch",
+        "alpha zero",
+        lambda: lm.QuadraticSwitch(P=[np.eye(2)], alpha=[0.0], sign=[1.0], offset=[-1.0]),
+        lm.ArgumentError,
+        "alpha",
+    ),
+    (
+        "QuadraticSwitch",
+        "sign not +-1",
+        lambda: lm.QuadraticSwitch(P=[np.eye(2)], alpha=[1.0], sign=[2.0], offset=[-1.0]),
+        lm.ArgumentError,
+        "sign",
+    ),
 ]
 
 EXEMPT = {

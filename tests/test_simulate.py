@@ -179,3 +179,47 @@ def test_constant_input_of_the_wrong_shape():
     s = lm.LureSystem([[-1.0]], [[1.0]], [[0.0]], [[1.0]], beta=1.0)
     with pytest.raises(lm.SimulationError, match="input of shape"):
         simulate(s, Bad(0.1), [1.0], 1.0, nonlinearity=lambda z: 0 * z)
+
+
+class _ShapeAfter:
+    """γ that is fine at t = 0 and returns ``bad`` afterwards."""
+
+    def __init__(self, bad):
+        self.bad = bad
+
+    def evaluate(self, t, x, z):
+        return 0.0 * z if t == 0.0 else self.bad(z)
+
+
+@pytest.mark.parametrize(
+    "bad, error, text",
+    [
+        (lambda z: np.zeros(2), lm.DimensionError, "nonlinearity returned shape (2,)"),
+        (lambda z: z + 1e-3j, lm.ArgumentError, "complex"),
+        (lambda z: np.array(["a"]), lm.ArgumentTypeError, "numbers"),
+    ],
+)
+def test_every_gamma_evaluation_is_checked(bad, error, text):
+    s = lm.LureSystem([[-1.0]], [[1.0]], [[1.0]], [[1.0]], beta=1.0)
+    with pytest.raises(error, match=r"t=0\.\d") as info:
+        simulate(s, lm.LinearFeedback([[0.0]]), [1.0], 1.0, nonlinearity=_ShapeAfter(bad))
+    assert text in str(info.value)
+
+
+def test_an_endless_run_stops_with_an_error_naming_t_final(monkeypatch):
+    from lurempc._fastsim import checks
+
+    monkeypatch.setattr(checks, "MAX_EVALUATIONS", 600)
+    s = lm.LureSystem([[0.0, 1.0], [-1.0, 0.0]], [[0.0], [1.0]], [[0.0], [1.0]], [[1.0, 0.0]], beta=1.0)
+    with pytest.raises(lm.SimulationError, match="t_final=1e\\+12"):
+        simulate(s, lm.LinearFeedback([[0.0, 0.0]]), [0.0, 1.0], 1e12, nonlinearity=lambda z: 0 * z)
+    with pytest.raises(lm.ArgumentError, match="t_final"):  # known before any step
+        simulate(s, lm.LinearFeedback([[0.0, 0.0]]), [0.0, 1.0], 1e12, nonlinearity=lambda z: 0 * z, max_step=1.0)
+
+
+def test_simulate_records_the_certificate_flags_and_keeps_its_output_points():
+    """The Trajectory's new fields; an in-sector run has no excursion and the same points as its steps."""
+    s = lm.LureSystem([[-1.0]], [[1.0]], [[1.0]], [[1.0]], beta=1.0)
+    tr = simulate(s, _ConstantZOH(0.25), [1.0], 1.0, nonlinearity=lm.Tanh(1.0))
+    assert tr.sector_violation is None and tr.range_exit is None and tr.uncertified_steps == 0
+    assert np.all(np.diff(tr.t) >= 0.0) and tr.t[-1] == 1.0

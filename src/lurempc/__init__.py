@@ -12,7 +12,7 @@ from . import examples, nonlinearities
 from ._version import __version__
 from .certify import Certificate
 from .constraints import Constraints
-from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, RobustMPC
+from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, QuadraticSwitch, RobustMPC
 from .design import (
     FeedbackDesign,
     certify_feedback,
@@ -47,6 +47,7 @@ from .lookup import LookupTable
 from .nonlinearities import (
     DeadZone,
     IdentityMinusSin,
+    InForceWorstCase,
     LowerEdge,
     RandomSmooth,
     Saturation,
@@ -101,6 +102,7 @@ __all__ = [
     "Trajectory",
     "UpperEdge",
     "WorstCase",
+    "InForceWorstCase",
     "check_sector",
     "FittedSector",
     "ShiftedNonlinearity",
@@ -109,6 +111,7 @@ __all__ = [
     "sector_margin",
     "simulate",
     "ControlLaw",
+    "QuadraticSwitch",
     "Controller",
     "Constraints",
     "DimensionError",

@@ -5,56 +5,92 @@ augmented with the running cost J' = xᵀQx + uᵀRu (eq. 51) as an extra state,
 has the integrator's accuracy. Integration restarts at every sampling instant, which
 makes the zero-order hold exact; a law's ``switch`` function becomes a terminal state
 event, located to the integrator's tolerance, after which the controller is asked again.
+
+Every evaluation of the true γ is checked (shape, real numbers). At the integrator's
+points the simulator also checks γ against the system's sector [0, β z] (1c) and the
+state against the range ``|(Hx)_i| ≤ z_max[i]`` where the sector holds: a run that
+leaves either records where and by how much (``Trajectory.sector_violation``,
+``Trajectory.range_exit``) and warns once (:class:`~lurempc.errors.SectorWarning`).
+
+For many runs at once :func:`simulate_batch` (the batch engine of :mod:`lurempc._fastsim`)
+takes the same steps, vectorised over runs, with records in continuous time.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from ._problem import check_problem, check_same_plant
-from ._validation import FloatArray, as_float_array, as_symmetric, frozen, positive_scalar
+from ._fastsim import checks
+from ._fastsim.checks import (
+    MAX_EVENTS_PER_SEGMENT,
+    check_controller,
+    check_horizon,
+    check_law,
+    check_state,
+    check_system,
+    check_tolerances,
+    check_weights,
+    too_many_evaluations,
+)
+from ._fastsim.monitor import (
+    RANGE_RTOL,
+    SECTOR_RTOL,
+    ExcursionLog,
+    RunGamma,
+    range_excess,
+    sector_excess,
+    warn_excursions,
+)
+from ._validation import FloatArray, frozen
 from .constraints import Constraints
-from .control.base import ControlLaw, Controller, certified_plant, sampling_instants
-from .errors import ArgumentError, ArgumentTypeError, DimensionError, SimulationError
+from .control.base import ControlLaw, Controller, sampling_instants
+from .errors import ArgumentError, SimulationError
+from .nonlinearities import InForceWorstCase
 from .system import LureSystem
 from .trajectory import Trajectory
 
-__all__ = ["Trajectory", "simulate"]
+__all__ = ["Trajectory", "simulate", "INTEGRATORS", "MAX_EVENTS_PER_SEGMENT"]
 
 INTEGRATORS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 """The methods of :func:`scipy.integrate.solve_ivp` that ``simulate`` accepts."""
 
-MAX_EVENTS_PER_SEGMENT = 1000
-"""Guard against a controller that keeps switching at the same instant."""
+
+@dataclass(frozen=True, eq=False)
+class _Run:
+    """The checked arguments of one call."""
+
+    system: LureSystem
+    controller: Controller
+    x0: FloatArray
+    T: float
+    Q: FloatArray
+    R: FloatArray
+    constraints: Constraints | None
+    options: Mapping[str, Any]
+    gamma: RunGamma
 
 
-def _nonlinearity_evaluator(nonlinearity: Any, p: int) -> Callable[[float, FloatArray, FloatArray], FloatArray]:
-    if not callable(nonlinearity) and not hasattr(nonlinearity, "evaluate"):
-        raise ArgumentTypeError("nonlinearity must be callable gamma(z) or have evaluate(t, x, z)")
-    evaluate = getattr(nonlinearity, "evaluate", None)
-    if evaluate is not None:
-        return evaluate  # type: ignore[no-any-return]
-    return lambda t, x, z: nonlinearity(z)
+@dataclass(eq=False)
+class _Log:
+    """What the run produced so far."""
 
-
-def _check_law(law: object, n: int, m: int, t: float) -> ControlLaw:
-    if not isinstance(law, ControlLaw):
-        raise SimulationError(f"controller.law returned {type(law).__name__} at t={t:.6g}; expected a ControlLaw")
-    if law.gain is not None and law.gain.shape != (m, n):
-        raise SimulationError(
-            f"controller returned a gain of shape {law.gain.shape} at t={t:.6g}; the system needs ({m}, {n})"
-        )
-    if law.input is not None and law.input.shape != (m,):
-        raise SimulationError(
-            f"controller returned an input of shape {law.input.shape} at t={t:.6g}; the system needs ({m},)"
-        )
-    return law
+    sector: ExcursionLog
+    range_log: ExcursionLog
+    ts: list[FloatArray] = field(default_factory=list)
+    ys: list[FloatArray] = field(default_factory=list)
+    us: list[FloatArray] = field(default_factory=list)
+    law_times: list[float] = field(default_factory=list)
+    compute: list[float] = field(default_factory=list)
+    infos: list[Mapping[str, Any]] = field(default_factory=list)
+    events: list[float] = field(default_factory=list)
+    evaluations: int = 0
 
 
 def simulate(
@@ -88,7 +124,9 @@ def simulate(
     nonlinearity : callable
         The plant's true γ: ``gamma(z)`` with z = H x of shape (p,), or an object with
         ``evaluate(t, x, z)`` (time-varying and state-dependent members, e.g.
-        :class:`~lurempc.nonlinearities.WorstCase`). It need not be the controller's model.
+        :class:`~lurempc.nonlinearities.WorstCase`; :class:`~lurempc.InForceWorstCase`
+        is evaluated against the certificate in force). It need not be the controller's
+        model, nor lie in the system's sector (then a SectorWarning says so).
     Q, R : array_like, optional
         Weights of the running cost (eq. 51); default zero.
     constraints : Constraints, optional
@@ -108,144 +146,172 @@ def simulate(
         for a plant) for another plant or other constraints than ``system`` and
         ``constraints``: its guarantees do not transfer.
     DimensionError
-        If x0, Q, R or the constraints do not match the system, or γ returns the wrong shape.
-    ValueError
-        If t_final ≤ 0 or x0 is not finite.
+        If x0, Q, R or the constraints do not match the system, or γ returns the wrong
+        shape at any time.
+    ArgumentError
+        If t_final ≤ 0, x0 is not finite, γ returns complex values, or t_final / max_step
+        exceeds the step limit (``MAX_EVALUATIONS`` / 6).
     SimulationError
         If the state becomes non-finite (the time is reported), the integrator fails,
-        or the controller returns a law of the wrong shape.
+        the run needs more than ``MAX_EVALUATIONS`` evaluations (an absurd t_final), or
+        the controller returns a law of the wrong shape.
+
+    Warns
+    -----
+    SectorWarning
+        Once, if γ left the system's sector or the state left the range where it holds.
     """
-    if not isinstance(system, LureSystem):
-        raise ArgumentTypeError(f"system must be a LureSystem, got {type(system).__name__}")
-    if not isinstance(controller, Controller):
-        hint = " (for a design, pass LinearFeedback.from_design(design))" if hasattr(controller, "K") else ""
-        raise ArgumentTypeError(
-            f"controller must implement the Controller protocol (sample_time, reset, law), "
-            f"got {type(controller).__name__}{hint}"
-        )
-    bound = certified_plant(controller)
-    if bound is not None:
-        check_same_plant(f"the controller {type(controller).__name__}", bound, (system, constraints))
-        constraints = bound[1] if constraints is None else constraints
-    n, m, p = system.n, system.m, system.p
-    x_init = as_float_array("x0", x0).reshape(-1) if np.ndim(x0) <= 1 else None
-    if x_init is None or x_init.shape != (n,):
-        raise DimensionError(f"x0 must have shape ({n},), got {np.shape(x0)}")
-    T = positive_scalar("t_final", t_final)
-    Qm = np.zeros((n, n)) if Q is None else as_symmetric("Q", Q, n, definite="psd")
-    Rm = np.zeros((m, m)) if R is None else as_symmetric("R", R, m, definite="psd")
-    if constraints is not None:
-        check_problem(system, constraints, what="simulate")
-    positive_scalar("rtol", rtol)
-    positive_scalar("atol", atol)
-    if not (
-        isinstance(max_step, int | float)
-        and not isinstance(max_step, bool)
-        and (max_step == np.inf or (np.isfinite(max_step) and max_step > 0))
-    ):
-        raise ArgumentError(f"max_step must be a number > 0 or inf, got {max_step!r}")
+    run = _checked_run(system, controller, x0, t_final, nonlinearity, Q, R, constraints, rtol, atol, max_step, method)
+    log = _Log(ExcursionLog(SECTOR_RTOL), ExcursionLog(RANGE_RTOL))
+    run.controller.reset()
+    instants = sampling_instants(run.controller.sample_time, run.T)
+    bounds = np.append(instants, run.T)
+    y = np.append(run.x0, 0.0)
+    for k in range(len(instants)):
+        y = _sampling_segment(run, log, float(bounds[k]), float(bounds[k + 1]), y)
+    return _assemble(run, log, instants)
+
+
+def _checked_run(
+    system: Any,
+    controller: Any,
+    x0: ArrayLike,
+    t_final: Any,
+    nonlinearity: Any,
+    Q: ArrayLike | None,
+    R: ArrayLike | None,
+    constraints: Constraints | None,
+    rtol: Any,
+    atol: Any,
+    max_step: Any,
+    method: Any,
+) -> _Run:
+    """Every argument checked at entry (typed errors that name it), and γ tried at x0."""
+    system = check_system(system)
+    constraints = check_controller("controller", controller, system, constraints)
+    x_init = check_state("x0", x0, system.n)
+    r_tol, a_tol, h_max = check_tolerances(rtol, atol, max_step)
+    T = check_horizon(t_final, h_max, constraints, system)
+    Qm, Rm = check_weights(system, Q, R)
     if method not in INTEGRATORS:
         raise ArgumentError(f"method must be one of {INTEGRATORS}, got {method!r}")
-    gamma = _nonlinearity_evaluator(nonlinearity, p)
-    g0 = np.asarray(gamma(0.0, x_init, system.H @ x_init), dtype=float)
-    if g0.shape != (p,):
-        raise DimensionError(f"nonlinearity returned shape {g0.shape} for z of shape ({p},); expected ({p},)")
-    if not np.all(np.isfinite(g0)):
-        raise SimulationError(f"nonlinearity returned {g0} at t=0 for z={system.H @ x_init}: not finite")
-    A, B, G, H = system.A, system.B, system.G, system.H
+    gamma = RunGamma(nonlinearity, system.p)
+    if not isinstance(nonlinearity, InForceWorstCase):
+        g0 = np.asarray(gamma.for_law(ControlLaw(input=np.zeros(system.m)))(0.0, x_init, system.H @ x_init), float)
+        if not np.all(np.isfinite(g0)):
+            raise SimulationError(f"nonlinearity returned {g0} at t=0 for z={system.H @ x_init}: not finite")
+    options = {"method": method, "rtol": r_tol, "atol": a_tol, "max_step": h_max}
+    return _Run(system, controller, x_init, T, Qm, Rm, constraints, options, gamma)
 
-    def rhs(law: ControlLaw) -> Callable[[float, FloatArray], FloatArray]:
-        K, u_const = law.gain, law.input
 
-        def f(t: float, y: FloatArray) -> FloatArray:
-            x = y[:n]
-            u = K @ x if K is not None else u_const
-            dx = A @ x + G @ gamma(t, x, H @ x) + B @ u
-            if not np.all(np.isfinite(dx)):
-                raise SimulationError(
-                    f"the state derivative is not finite at t={t:.6g} s (x = {x}, gamma(Hx) = "
-                    f"{gamma(t, x, H @ x)}): the state diverged or the nonlinearity returned NaN/inf"
-                )
-            return np.concatenate([dx, [x @ Qm @ x + u @ Rm @ u]])
+def _rhs(run: _Run, log: _Log, law: ControlLaw) -> Callable[[float, FloatArray], FloatArray]:
+    """The closed loop with ``law`` and the cost (51) as the extra state; counts its evaluations."""
+    A, B, G, H, n = run.system.A, run.system.B, run.system.G, run.system.H, run.system.n
+    Qm, Rm, T = run.Q, run.R, run.T
+    K = law.gain
+    u_const = law.input if law.input is not None else np.zeros(run.system.m)
+    gamma = run.gamma.for_law(law)
+    limit = checks.MAX_EVALUATIONS
 
-        return f
-
-    controller.reset()
-    instants = sampling_instants(controller.sample_time, T)
-    bounds = np.append(instants, T)
-    ts: list[FloatArray] = []
-    ys: list[FloatArray] = []
-    us: list[FloatArray] = []
-    law_times: list[float] = []
-    compute: list[float] = []
-    infos: list[Mapping[str, Any]] = []
-    events: list[float] = []
-    y = np.append(x_init, 0.0)
-
-    def ask(t: float, x: FloatArray) -> ControlLaw:
-        t0 = time.perf_counter()
-        law = controller.law(t, x.copy())
-        compute.append(time.perf_counter() - t0)
-        law_times.append(t)
-        law = _check_law(law, n, m, t)
-        infos.append(law.info)
-        return law
-
-    for k in range(len(instants)):
-        t_start, t_end = float(bounds[k]), float(bounds[k + 1])
-        law = ask(t_start, y[:n])
-        for _ in range(MAX_EVENTS_PER_SEGMENT):
-            ev = None
-            if law.switch is not None:
-                sw = law.switch
-
-                def ev(t: float, yy: FloatArray, sw: Callable[[FloatArray], float] = sw) -> float:
-                    return float(sw(yy[:n]))
-
-                ev.terminal = True  # type: ignore[attr-defined]
-                ev.direction = -1.0  # type: ignore[attr-defined]
-            sol = solve_ivp(
-                rhs(law), (t_start, t_end), y, method=method, rtol=rtol, atol=atol, max_step=max_step, events=ev
-            )
-            if not np.all(np.isfinite(sol.y)) or sol.status == -1:
-                bad = sol.t[-1] if sol.t.size else t_start
-                raise SimulationError(
-                    f"integration failed near t={bad:.6g} s ({sol.message}); the state may have diverged"
-                )
-            seg_x = sol.y[:n].T
-            ts.append(sol.t)
-            ys.append(sol.y.T)
-            us.append(law.input_at(seg_x))
-            y = sol.y[:, -1].copy()
-            if sol.status == 1 and sol.t_events[0].size and sol.t[-1] < t_end:
-                t_start = float(sol.t[-1])
-                events.append(t_start)
-                law = ask(t_start, y[:n])
-                continue
-            break
-        else:
+    def f(t: float, y: FloatArray) -> FloatArray:
+        log.evaluations += 1
+        if log.evaluations > limit:
+            raise too_many_evaluations(t, T)
+        x = y[:n]
+        u = K @ x if K is not None else u_const
+        dx = A @ x + G @ gamma(t, x, H @ x) + B @ u
+        if not np.all(np.isfinite(dx)):
             raise SimulationError(
-                f"more than {MAX_EVENTS_PER_SEGMENT} switching events in [{bounds[k]:.6g}, {t_end:.6g}] s: "
-                "the controller keeps switching (check its switch functions)"
+                f"the state derivative is not finite at t={t:.6g} s (x = {x}, gamma(Hx) = "
+                f"{gamma(t, x, H @ x)}): the state diverged or the nonlinearity returned NaN/inf"
             )
+        return np.concatenate([dx, [x @ Qm @ x + u @ Rm @ u]])
 
-    t_all = np.concatenate(ts)
-    y_all = np.vstack(ys)
-    x_all, u_all = y_all[:, :n], np.vstack(us)
-    max_c = None if constraints is None else constraints.max_value(x_all, u_all)
+    return f
+
+
+def _ask(run: _Run, log: _Log, t: float, x: FloatArray) -> ControlLaw:
+    t0 = time.perf_counter()
+    law = run.controller.law(t, x.copy())
+    log.compute.append(time.perf_counter() - t0)
+    log.law_times.append(t)
+    law = check_law(law, run.system.n, run.system.m, t)
+    log.infos.append(law.info)
+    return law
+
+
+def _sampling_segment(run: _Run, log: _Log, t_start: float, t_end: float, y: FloatArray) -> FloatArray:
+    """[t_start, t_end) between two sampling instants: ask, integrate, and at each event ask again."""
+    law = _ask(run, log, t_start, y[: run.system.n])
+    for _ in range(MAX_EVENTS_PER_SEGMENT):
+        sol = _solve(run, log, law, t_start, t_end, y)
+        _record_piece(run, log, law, sol)
+        y = sol.y[:, -1].copy()
+        if not (sol.status == 1 and sol.t_events[0].size and sol.t[-1] < t_end):
+            return y
+        t_start = float(sol.t[-1])
+        log.events.append(t_start)
+        law = _ask(run, log, t_start, y[: run.system.n])
+    raise SimulationError(
+        f"more than {MAX_EVENTS_PER_SEGMENT} switching events before {t_end:.6g} s: "
+        "the controller keeps switching (check its switch functions)"
+    )
+
+
+def _solve(run: _Run, log: _Log, law: ControlLaw, t_start: float, t_end: float, y: FloatArray) -> Any:
+    """One solve_ivp call with ``law`` from t_start to t_end (or its switching event)."""
+    ev = None
+    if law.switch is not None:
+        sw, n = law.switch, run.system.n
+
+        def ev(t: float, yy: FloatArray) -> float:
+            return float(sw(yy[:n]))
+
+        ev.terminal = True  # type: ignore[attr-defined]
+        ev.direction = -1.0  # type: ignore[attr-defined]
+    sol = solve_ivp(_rhs(run, log, law), (t_start, t_end), y, events=ev, **run.options)
+    if not np.all(np.isfinite(sol.y)) or sol.status == -1:
+        bad = sol.t[-1] if sol.t.size else t_start
+        raise SimulationError(f"integration failed near t={bad:.6g} s ({sol.message}); the state may have diverged")
+    return sol
+
+
+def _record_piece(run: _Run, log: _Log, law: ControlLaw, sol: Any) -> None:
+    """Keep a solve's points, and check γ against the sector and z against its range there."""
+    x = sol.y[: run.system.n].T
+    log.ts.append(sol.t)
+    log.ys.append(sol.y.T)
+    log.us.append(law.input_at(x))
+    z = x @ run.system.H.T
+    gam = run.gamma.at_points(law, sol.t, x, z)
+    log.sector.add(sol.t, sector_excess(z, gam, run.system.beta))
+    if run.system.has_range:
+        log.range_log.add(sol.t, range_excess(z, run.system.z_max))
+
+
+def _assemble(run: _Run, log: _Log, instants: FloatArray) -> Trajectory:
+    """The Trajectory of the run (and one SectorWarning if it left the sector or its range)."""
+    t_all, y_all = np.concatenate(log.ts), np.vstack(log.ys)
+    n, s = run.system.n, run.system
+    x_all, u_all = y_all[:, :n], np.vstack(log.us)
+    sector, range_exit = log.sector.result(), log.range_log.result()
+    warn_excursions(sector, range_exit, "simulate")
     return Trajectory(
         t=frozen(t_all),
         x=frozen(x_all),
         u=frozen(u_all),
         cost=frozen(y_all[:, n].copy()),
         sample_times=frozen(instants.copy()),
-        event_times=frozen(np.array(events)),
-        law_times=frozen(np.array(law_times)),
-        compute_times=frozen(np.array(compute)),
-        step_info=tuple(infos),
-        max_constraint=max_c,
-        state_names=system.state_names,
-        input_names=system.input_names,
-        state_units=system.state_units,
-        input_units=system.input_units,
+        event_times=frozen(np.array(log.events)),
+        law_times=frozen(np.array(log.law_times)),
+        compute_times=frozen(np.array(log.compute)),
+        step_info=tuple(log.infos),
+        max_constraint=None if run.constraints is None else run.constraints.max_value(x_all, u_all),
+        state_names=s.state_names,
+        input_names=s.input_names,
+        state_units=s.state_units,
+        input_units=s.input_units,
+        sector_violation=sector,
+        range_exit=range_exit,
+        uncertified_steps=sum(i.get("certified", True) is False for i in log.infos),
     )

@@ -11,7 +11,30 @@ from numpy.typing import ArrayLike
 
 from ._validation import FloatArray
 
-__all__ = ["Trajectory"]
+__all__ = ["Trajectory", "SectorExcursion"]
+
+
+@dataclass(frozen=True)
+class SectorExcursion:
+    """Where and by how much a run left the sector the certificates assume (1c), or its range.
+
+    Attributes
+    ----------
+    first_time : float
+        The first time it was seen, seconds.
+    worst : float
+        The largest excess: for the sector, max(−γ_i z_i, γ_i z_i − β_i z_i²)/(β_i z_i²)
+        (how far γ_i/z_i left [0, β_i], relative to β_i); for the range, |z_i|/z_max_i − 1.
+    worst_time : float
+        When the largest excess was seen, seconds.
+    component : int
+        The i of the largest excess.
+    """
+
+    first_time: float
+    worst: float
+    worst_time: float
+    component: int
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,6 +67,15 @@ class Trajectory:
         simulate for a finer grid); between them the value is not sampled.
     state_names, input_names, state_units, input_units : tuple of str
         From the simulated :class:`~lurempc.LureSystem` (for plots and exports).
+    sector_violation : SectorExcursion or None
+        Whether the true γ left the system's sector [0, β z] at the integrator's points
+        (the certificates assume it does not); None if it stayed inside.
+    range_exit : SectorExcursion or None
+        Whether the state left the range ``|(Hx)_i| ≤ z_max[i]`` where the sector holds;
+        None if it stayed inside (always None for z_max = ∞).
+    uncertified_steps : int
+        How many laws were issued with ``info['certified']`` False: the certificate in
+        force no longer held at the measured state.
     """
 
     t: FloatArray
@@ -60,6 +92,9 @@ class Trajectory:
     input_names: tuple[str, ...] = ()
     state_units: tuple[str, ...] = ()
     input_units: tuple[str, ...] = ()
+    sector_violation: SectorExcursion | None = None
+    range_exit: SectorExcursion | None = None
+    uncertified_steps: int = 0
 
     @property
     def fallbacks(self) -> int:
