@@ -423,6 +423,41 @@ CASES = [
         lm.ArgumentError,
         "sign",
     ),
+    (
+        "simulate_batch",
+        "x0s of the wrong shape",
+        lambda: lm.simulate_batch(S, [LIN], [0.1, 0.0], 0.5, np.tanh),
+        lm.DimensionError,
+        "x0s",
+    ),
+    (
+        "simulate_batch",
+        "one controller object for two runs",
+        lambda: lm.simulate_batch(S, [LIN, LIN], np.zeros((2, 2)), 0.5, np.tanh),
+        lm.ArgumentError,
+        "distinct",
+    ),
+    (
+        "simulate_batch",
+        "nonlinearities of the wrong length",
+        lambda: lm.simulate_batch(S, [LIN], np.zeros((1, 2)), 0.5, [np.tanh, np.tanh]),
+        lm.DimensionError,
+        "nonlinearities",
+    ),
+    (
+        "simulate_batch",
+        "on_error unknown",
+        lambda: lm.simulate_batch(S, [LIN], np.zeros((1, 2)), 0.5, np.tanh, on_error="ignore"),
+        lm.ArgumentError,
+        "on_error",
+    ),
+    (
+        "simulate_batch",
+        "gamma of the wrong shape",
+        lambda: lm.simulate_batch(S, [LIN], [[0.1, 0.0]], 0.5, lambda z: np.zeros(3)),
+        lm.DimensionError,
+        "nonlinearity returned shape (3,)",
+    ),
 ]
 
 EXEMPT = {

@@ -61,7 +61,7 @@ from .nonlinearities import (
 from .sector_check import SectorCheck, check_sector
 from .sector_fit import FittedSector, ShiftedNonlinearity, fit_sector
 from .sector_margin import SectorMargin, sector_margin
-from .simulate import simulate
+from .simulate import simulate, simulate_batch
 from .system import LureSystem
 from .trajectory import Trajectory
 
@@ -110,6 +110,7 @@ __all__ = [
     "SectorMargin",
     "sector_margin",
     "simulate",
+    "simulate_batch",
     "ControlLaw",
     "QuadraticSwitch",
     "Controller",

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
-from ._fastsim import checks
+from ._fastsim import RunRecord, checks, simulate_batch
 from ._fastsim.checks import (
     MAX_EVENTS_PER_SEGMENT,
     check_controller,
@@ -56,7 +56,7 @@ from .nonlinearities import InForceWorstCase
 from .system import LureSystem
 from .trajectory import Trajectory
 
-__all__ = ["Trajectory", "simulate", "INTEGRATORS", "MAX_EVENTS_PER_SEGMENT"]
+__all__ = ["Trajectory", "RunRecord", "simulate", "simulate_batch", "INTEGRATORS", "MAX_EVENTS_PER_SEGMENT"]
 
 INTEGRATORS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 """The methods of :func:`scipy.integrate.solve_ivp` that ``simulate`` accepts."""

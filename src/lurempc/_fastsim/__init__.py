@@ -23,7 +23,20 @@ one kind of γ (B ≈ 200–1000; below ``BATCH_BREAK_EVEN`` ≈ 8 runs ``simula
 and turns each :meth:`RunRecord.as_dict` into a table row.
 """
 
+from .api import BATCH_BREAK_EVEN, EXIT_TOL, RunRecord, simulate_batch
 from .checks import MAX_EVALUATIONS, MAX_EVENTS_PER_SEGMENT
 from .monitor import RANGE_RTOL, SECTOR_RTOL
+from .records import LYAPUNOV_ATOL, LYAPUNOV_RTOL
 
-__all__ = ["MAX_EVALUATIONS", "MAX_EVENTS_PER_SEGMENT", "RANGE_RTOL", "SECTOR_RTOL"]
+__all__ = [
+    "BATCH_BREAK_EVEN",
+    "EXIT_TOL",
+    "LYAPUNOV_ATOL",
+    "LYAPUNOV_RTOL",
+    "MAX_EVALUATIONS",
+    "MAX_EVENTS_PER_SEGMENT",
+    "RANGE_RTOL",
+    "SECTOR_RTOL",
+    "RunRecord",
+    "simulate_batch",
+]
