@@ -188,7 +188,8 @@ def test_a_plant_outside_the_sector_is_recorded_and_warned_once(arm, arm_linear)
 
 def test_range_exit_is_recorded():
     s = _oscillator(z_max=0.5)
-    rec = lm.simulate_batch(s, [lm.LinearFeedback([[0.0, 0.0]])], [[0.0, 1.0]], 2.0, nl.LowerEdge(2.0))
+    with pytest.warns(lm.SectorWarning, match="left the range"):
+        rec = lm.simulate_batch(s, [lm.LinearFeedback([[0.0, 0.0]])], [[0.0, 1.0]], 2.0, nl.LowerEdge(2.0))
     r = rec[0].range_exit
     assert r is not None and r.component == 0
     assert r.first_time == pytest.approx(np.arcsin(0.5), abs=0.1)  # the end of the step where |x1| passed 0.5
@@ -303,3 +304,20 @@ def test_certificate_from_info_fallbacks_and_uncertified_steps_are_counted():
     assert rec.max_level == pytest.approx(0.81, abs=KNOWN_RTOL)  # |x|² decreases under u = −x2: max at t = 0
     assert rec.max_rise <= LYAPUNOV_ATOL and rec.rising_segments == 0
     assert rec.compute_times.shape == (4,) and np.all(rec.compute_times >= 0)
+
+
+def test_trajectories_of_failed_and_finished_runs(arm, arm_linear):
+    """trajectories=True: a run that failed at t = 0 has an empty trajectory; a finished one ends at t_final."""
+    x = _inside(arm_linear.P, arm_linear.alpha, 2, seed=8) * [[5.0], [0.5]]
+    recs = lm.simulate_batch(
+        arm.system,
+        [lm.LinearFeedback.from_design(arm_linear) for _ in x],
+        x,
+        0.2,
+        nl.SinPlusIdentity(),
+        trajectories=True,
+    )
+    assert recs[0].trajectory is not None and recs[0].trajectory.t.size == 0
+    tr = recs[1].trajectory
+    assert tr is not None and tr.t[0] == 0.0 and tr.t[-1] == 0.2 and np.array_equal(tr.x[-1], recs[1].x_final)
+    assert tr.cost[-1] == recs[1].cost and tr.law_times.tolist() == [0.0]

@@ -40,7 +40,9 @@ def test_gamma_inside_the_sector_is_silent(arm, arm_linear):
 def test_leaving_the_range_of_the_sector_warns():
     """With z_max = 0.5 the state (sin t, cos t) leaves |x1| ≤ 0.5 at t = π/6, by up to 1 (|x1| = 1 = 2 z_max)."""
     with pytest.warns(lm.SectorWarning, match="left the range"):
-        tr = simulate(_oscillator(z_max=0.5), lm.LinearFeedback([[0.0, 0.0]]), [0.0, 1.0], 2.0, nonlinearity=nl.LowerEdge(2.0))
+        tr = simulate(
+            _oscillator(z_max=0.5), lm.LinearFeedback([[0.0, 0.0]]), [0.0, 1.0], 2.0, nonlinearity=nl.LowerEdge(2.0)
+        )
     r = tr.range_exit
     assert r is not None and r.component == 0
     assert np.pi / 6 <= r.first_time <= np.pi / 6 + 0.2  # the first output point past it

@@ -206,7 +206,7 @@ def _checked_run(
 
 def _rhs(run: _Run, log: _Log, law: ControlLaw) -> Callable[[float, FloatArray], FloatArray]:
     """The closed loop with ``law`` and the cost (51) as the extra state; counts its evaluations."""
-    A, B, G, H, n = run.system.A, run.system.B, run.system.G, run.system.H, run.system.n
+    system, H, n = run.system, run.system.H, run.system.n
     Qm, Rm, T = run.Q, run.R, run.T
     K = law.gain
     u_const = law.input if law.input is not None else np.zeros(run.system.m)
@@ -219,7 +219,7 @@ def _rhs(run: _Run, log: _Log, law: ControlLaw) -> Callable[[float, FloatArray],
             raise too_many_evaluations(t, T)
         x = y[:n]
         u = K @ x if K is not None else u_const
-        dx = A @ x + G @ gamma(t, x, H @ x) + B @ u
+        dx = system.vector_field(x, u, gamma(t, x, H @ x))
         if not np.all(np.isfinite(dx)):
             raise SimulationError(
                 f"the state derivative is not finite at t={t:.6g} s (x = {x}, gamma(Hx) = "

@@ -220,8 +220,8 @@ def simulate_batch(
     (:class:`RunRecord`); memory is O(B) unless ``trajectories``.
 
     Use it for many runs: below about ``BATCH_BREAK_EVEN`` (8) runs ``simulate`` is faster;
-    with hundreds of runs of one kind of γ the batch is 20–60 times faster
-    (``benchmarks/fastsim_speed.py``).
+    on the robot arm 200 runs of mixed kinds of γ are about 20 times faster per run, 1000
+    runs of one kind about 100 times (``benchmarks/fastsim_speed.py``).
 
     Parameters
     ----------
@@ -343,7 +343,8 @@ def _record(bt: Batch, r: int, constraints: Constraints | None) -> RunRecord:
 
 def _trajectory(bt: Batch, r: int, constraints: Constraints | None) -> Trajectory:
     """Run r at the integrator's points, as :func:`~lurempc.simulate` records it."""
-    pts = bt.records.points
+    empty = (np.zeros(0, dtype=np.intp), np.zeros(0), np.zeros((0, bt.n + 1)), np.zeros((0, bt.m)))
+    pts = [*bt.records.points, empty]  # a run that failed at t = 0 has no points
     sel = [(rows == r) for rows, *_ in pts]
     t = np.concatenate([p[1][s] for p, s in zip(pts, sel, strict=True)])
     y = np.concatenate([p[2][s] for p, s in zip(pts, sel, strict=True)])

@@ -46,9 +46,9 @@ def rhs(bt: Batch, rows: IntArray) -> Rhs:
     """
     K, v, tp, n = bt.K[rows], bt.v[rows], bt.t_piece[rows], bt.n
     gamma = bt.gamma.bind(rows, bt.cert_P[rows])
-    GT, HT, AT, BT, Q, R = bt.G.T, bt.H.T, bt.A.T, bt.Bm.T, bt.Q, bt.R
+    system, GT, HT, Q, R = bt.system, bt.G.T, bt.H.T, bt.Q, bt.R
     shared = rows.size > 0 and not v.any() and bool((K == K[0]).all())
-    AclT, W = ((bt.A + bt.Bm @ K[0]).T, Q + K[0].T @ R @ K[0]) if shared else (AT, Q)
+    AclT, W = ((bt.A + bt.Bm @ K[0]).T, Q + K[0].T @ R @ K[0]) if shared else (bt.A.T, Q)
 
     def f(t: FloatArray, y: FloatArray, out: FloatArray | None = None) -> tuple[FloatArray, FloatArray, FloatArray]:
         x = y[:, :n]
@@ -60,7 +60,7 @@ def rhs(bt: Batch, rows: IntArray) -> Rhs:
             out[:, n] = np.einsum("bi,bi->b", x @ W, x)
         else:
             u = np.einsum("bmn,bn->bm", K, x) + v
-            out[:, :n] = x @ AT + gam @ GT + u @ BT
+            out[:, :n] = system.vector_field(x, u, gam)
             out[:, n] = np.einsum("bi,bi->b", x @ Q, x) + np.einsum("bi,bi->b", u @ R, u)
         return out, z, gam
 
