@@ -18,9 +18,22 @@ Modules (layer "simulation", below io and campaigns):
   shared with :func:`lurempc.simulate`;
 - :mod:`.api` — :func:`simulate_batch` and :class:`RunRecord`.
 
-A campaign calls :func:`simulate_batch` once per batch of runs of one controller kind and
-one kind of γ (B ≈ 200–1000; below ``BATCH_BREAK_EVEN`` ≈ 8 runs ``simulate`` is faster)
-and turns each :meth:`RunRecord.as_dict` into a table row.
+How a campaign calls it: once per batch of runs of one controller kind and one kind of γ
+(B ≈ 200–1000; below ``BATCH_BREAK_EVEN`` ≈ 8 runs ``simulate`` is faster), with distinct
+controller objects (``copy.copy`` of a LinearFeedback or OfflineMPC prototype; a RobustMPC
+each), and one table row per :class:`RunRecord`::
+
+    records = lurempc.simulate_batch(
+        system, [copy.copy(proto) for _ in specs], X0, t_final, [member(s) for s in specs],
+        Q=Q, R=R, constraints=constraints, certificates=terminal_region_or_None, rtol=rtol, atol=atol,
+    )   # on_error="record": a failing run is a record with status "error"/"nan", never an exception
+    rows = [describe(spec) | rec.as_dict() for spec, rec in zip(specs, records)]
+
+The adversary of the certificate in force is :class:`lurempc.InForceWorstCase` (evaluated
+against each run's own E, E_j or E_k). The certificate in force of any law is
+:func:`lurempc.control.certificate_in_force`. A record does not depend on the other runs
+of its batch beyond rounding, except where an accept/reject decision flips at a
+discontinuity of γ (then at the tolerance level); replay one run with ``simulate``.
 """
 
 from .api import BATCH_BREAK_EVEN, EXIT_TOL, RunRecord, simulate_batch
