@@ -62,3 +62,23 @@ def test_a_law_whose_certificate_no_longer_holds_says_so():
     inside = [bool(E.contains(tr.x[np.flatnonzero(tr.t == tk)[-1]], rtol=1e-9)) for tk in tr.law_times]
     assert flags == inside and flags[0] and not flags[-1]
     assert tr.uncertified_steps == flags.count(False) > 0
+
+
+class _PointOnly(lm.SectorNonlinearity):
+    """A static member written for one point at a time (z of shape (1,) only)."""
+
+    def __init__(self):
+        super().__init__(1.0)
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=float)
+        if z.shape != (1,):
+            raise ValueError("one point at a time")
+        return 0.5 * z
+
+
+def test_a_member_for_one_point_at_a_time_is_checked_point_by_point():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", lm.SectorWarning)
+        tr = simulate(_oscillator(), lm.LinearFeedback([[0.0, -1.0]]), [0.0, 1.0], 1.0, nonlinearity=_PointOnly())
+    assert tr.sector_violation is None and tr.t[-1] == 1.0

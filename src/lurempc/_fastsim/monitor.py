@@ -144,6 +144,11 @@ class RunGamma:
         if isinstance(g, InForceWorstCase):
             return self._raw(law)(0.0, x, z)
         if isinstance(g, SectorNonlinearity):
-            return g.evaluate_many(t, x, z)
+            try:  # a member written for one point at a time falls back to the loop below
+                many = np.asarray(g.evaluate_many(t, x, z), dtype=float)
+                if many.shape == z.shape:
+                    return many
+            except (TypeError, ValueError):
+                pass
         gamma = self.for_law(law)
         return np.stack([gamma(float(ti), xi, zi) for ti, xi, zi in zip(t, x, z, strict=True)]).astype(float)
