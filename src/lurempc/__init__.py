@@ -12,7 +12,7 @@ from . import examples, io, nonlinearities
 from ._version import __version__
 from .certify import Certificate
 from .constraints import Constraints
-from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, RobustMPC
+from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, QuadraticSwitch, RobustMPC
 from .design import (
     FeedbackDesign,
     certify_feedback,
@@ -48,6 +48,7 @@ from .lookup import LookupTable
 from .nonlinearities import (
     DeadZone,
     IdentityMinusSin,
+    InForceWorstCase,
     LowerEdge,
     RandomSmooth,
     Saturation,
@@ -61,7 +62,7 @@ from .nonlinearities import (
 from .sector_check import SectorCheck, check_sector
 from .sector_fit import FittedSector, ShiftedNonlinearity, fit_sector
 from .sector_margin import SectorMargin, sector_margin
-from .simulate import simulate
+from .simulate import simulate, simulate_batch
 from .system import LureSystem
 from .trajectory import Trajectory
 
@@ -102,6 +103,7 @@ __all__ = [
     "Trajectory",
     "UpperEdge",
     "WorstCase",
+    "InForceWorstCase",
     "check_sector",
     "FittedSector",
     "ShiftedNonlinearity",
@@ -109,7 +111,9 @@ __all__ = [
     "SectorMargin",
     "sector_margin",
     "simulate",
+    "simulate_batch",
     "ControlLaw",
+    "QuadraticSwitch",
     "Controller",
     "Constraints",
     "DimensionError",
