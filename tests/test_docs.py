@@ -27,6 +27,7 @@ import re
 import shutil
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -42,8 +43,11 @@ PAGES = [ROOT / "README.md"] + sorted(
 )
 RUN_MARKER = "<!-- test: run -->"
 BLOCK = re.compile(
-    r"^(?P<marker><!-- test: run -->\n\n)?```(?P<lang>[\w-]*)[^\n]*\n(?P<code>.*?)^```[ \t]*$", re.M | re.S
+    r"^(?P<marker><!-- test: run -->\n\n)?(?P<indent>[ \t]*)```(?P<lang>[\w-]*)[^\n]*\n"
+    r"(?P<code>.*?)^(?P=indent)```[ \t]*$",
+    re.M | re.S,
 )
+"""A fenced block, also indented (inside an admonition or a list), with the run marker before it."""
 BASH_TIMEOUT_S = 300
 """Generous: a compile and a short run; only a hung command reaches it."""
 
@@ -56,10 +60,11 @@ def _blocks(path: Path) -> list[tuple[str, str]]:
     """(kind, code) of the blocks that run, in page order: kind is "python" or "bash"."""
     found = []
     for m in BLOCK.finditer(path.read_text(encoding="utf-8")):
+        code = textwrap.dedent(m["code"])
         if m["lang"] == "python":
-            found.append(("python", m["code"]))
+            found.append(("python", code))
         elif m["lang"] == "bash" and m["marker"]:
-            found.append(("bash", m["code"]))
+            found.append(("bash", code))
     return found
 
 
