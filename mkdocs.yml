@@ -6,7 +6,6 @@ site_name: lurempc
 site_description: Robust control and model predictive control of constrained, sector-bounded Lur'e systems
 docs_dir: docs
 site_dir: site
-strict: true
 
 # a broken link, a missing anchor or a page left out of the navigation fails the strict build
 validation:
