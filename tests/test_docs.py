@@ -12,6 +12,7 @@
   names in its rows cite.
 - The command reference is generated from the parser and lists every command and option.
 - Every formula of the pages is valid for the KaTeX copy the site ships (when node exists).
+- The C header quoted on docs/deploy-c.md is what the export writes.
 """
 
 from __future__ import annotations
@@ -331,3 +332,27 @@ def test_every_formula_renders_with_the_shipped_katex():
         timeout=120, check=True,
     )  # fmt: skip
     assert json.loads(done.stdout) == []
+
+
+# -- the C export's excerpt ---------------------------------------------------------------------------------
+
+
+def test_the_header_excerpt_of_the_c_page_is_what_the_export_writes():
+    """docs/deploy-c.md quotes arm_table.h: every line of its ```c block is in a generated header."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from lurempc.export_c import c_sources
+
+    n, m, count = 4, 1, 6  # the arm's states and input, the page's table of 6 ellipsoids
+    alpha = np.linspace(5.0, 0.5, count)
+    table = SimpleNamespace(
+        P=np.stack([np.eye(n)] * count), K=np.zeros((count, m, n)), alpha=alpha, levels=alpha * (1 + 1e-9),
+        tau=2.68, boundary_rtol=1e-9,
+    )  # fmt: skip
+    header, _ = c_sources(table, prefix="arm", header_name="arm_table.h")
+    page = (DOCS / "deploy-c.md").read_text(encoding="utf-8")
+    (excerpt,) = re.findall(r"^```c\n(.*?)^```", page, flags=re.M | re.S)
+    for line in filter(None, (line.strip() for line in excerpt.splitlines())):
+        assert line in header, f"docs/deploy-c.md quotes {line!r}, which the export does not write"
