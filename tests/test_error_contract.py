@@ -512,6 +512,7 @@ EXEMPT = {
     "SectorMargin": "a result record of sector_margin",
     "FittedSector": "a result record of fit_sector",
     "Trajectory": "a result record of simulate",
+    "RunRecord": "a result record of simulate_batch",
     "examples": "a module",
     "io": "a module",
     "nonlinearities": "a module",

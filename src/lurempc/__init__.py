@@ -9,6 +9,7 @@ closed loop with :func:`simulate` on a plant with any γ of the sector.
 """
 
 from . import examples, io, nonlinearities
+from ._fastsim import RunRecord
 from ._version import __version__
 from .certify import Certificate
 from .constraints import Constraints
@@ -112,6 +113,7 @@ __all__ = [
     "sector_margin",
     "simulate",
     "simulate_batch",
+    "RunRecord",
     "ControlLaw",
     "QuadraticSwitch",
     "Controller",

@@ -111,7 +111,8 @@ def _design(arm: FlexibleLinkArm, settings: ReproduceSettings) -> dict[str, Any]
     from .design import design_linear_feedback, design_offline_table, design_terminal_region
 
     s, c = arm.system, arm.constraints
-    table = {"tau": arm.tau, "alpha_max": arm.alpha_max, "n_ellipsoids": 5 if settings.quick else arm.n_ellipsoids}
+    n_ellipsoids = 5 if settings.quick else arm.n_ellipsoids
+    table: dict[str, Any] = {"tau": arm.tau, "alpha_max": arm.alpha_max, "n_ellipsoids": n_ellipsoids}
     return {
         "terminal_region": design_terminal_region(s, c, arm.Q, arm.R, tau=arm.tau, alpha_max=arm.alpha_max),
         "linear_feedback": design_linear_feedback(s, c, tau=arm.tau),

@@ -402,7 +402,8 @@ class ShiftedNonlinearity(SectorNonlinearity):
         if self.static:
             return self(z)
         z_ = self._z(z)
-        return np.asarray(self.gamma.evaluate(t, x, z_), dtype=float) - self.lower * z_
+        member: Any = self.gamma  # not static, so a catalogue member with its own evaluate(t, x, z)
+        return np.asarray(member.evaluate(t, x, z_), dtype=np.float64) - self.lower * z_
 
     def __call__(self, z: ArrayLike) -> FloatArray:
         z_ = self._z(z)
