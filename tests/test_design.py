@@ -1,5 +1,7 @@
 """Theorems 1 and 2: known answers, the paper's numbers, and closed-loop properties."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.linalg as sla
@@ -195,14 +197,19 @@ def test_not_stabilisable_raises_infeasible():
     assert "infeasible" in info.value.status
 
 
+def _tripled_gain(monkeypatch):
+    """Every solver answer comes back with its gain K = Y X⁻¹ tripled (a wrong certificate)."""
+    real = ellipsoid_design.solve_max_volume
+
+    def corrupted(*args, **kwargs):
+        answer = real(*args, **kwargs)
+        return dataclasses.replace(answer, Y=None if answer.Y is None else 3.0 * answer.Y)
+
+    monkeypatch.setattr(ellipsoid_design, "solve_max_volume", corrupted)
+
+
 def test_wrong_solution_is_never_returned(arm, monkeypatch):
-    real = ellipsoid_design.sdp.values
-
-    def corrupted(lp, **kwargs):
-        X, K, alpha = real(lp, **kwargs)
-        return X, 3.0 * K, alpha
-
-    monkeypatch.setattr(ellipsoid_design.sdp, "values", corrupted)
+    _tripled_gain(monkeypatch)
     with pytest.raises(lm.VerificationError) as info:
         lm.design_linear_feedback(arm.system, arm.constraints, tau=2.68)
     assert info.value.margins
@@ -293,9 +300,6 @@ def test_theorem1_bad_tau_and_theorem2_failures(arm, monkeypatch):
     with pytest.raises(lm.InfeasibleError) as info:
         lm.design_terminal_region(s, lm.Constraints.box(1, 1, x_max=1.0, u_max=1.0), [[1.0]], [[1.0]], tau=1.0)
     assert "infeasible" in info.value.status
-    real = ellipsoid_design.sdp.values
-    monkeypatch.setattr(
-        ellipsoid_design.sdp, "values", lambda lp, **kw: (lambda X, K, a: (X, 3.0 * K, a))(*real(lp, **kw))
-    )
+    _tripled_gain(monkeypatch)
     with pytest.raises(lm.VerificationError):
         lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, alpha_max=5.0)

@@ -14,18 +14,19 @@ from scipy.optimize import minimize_scalar
 from .. import lmi
 from .._logging import LOGGER, progress
 from .._problem import check_problem
+from .._solver import INFEASIBLE_STATUSES, OK_STATUSES
 from .._validation import FloatArray, positive_scalar, shape_matrix, symmetric
 from ..certify import SOLVE_MARGIN, Certificate, certify, row_values
 from ..constraints import Constraints
 from ..errors import ArgumentError, InfeasibleError, SolverError, VerificationError
 from ..system import LureSystem
-from . import _sdp as sdp
+from ._conic_design import riccati_coordinates, solve_max_volume
 from .result import FeedbackDesign
 
 __all__ = [
     "max_volume_design", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
     "DEFAULT_TAU_BRACKET", "MAX_TAU_BRACKET", "ROW_SAFETY", "restore_rows", "initial_scaling", "Candidate",
-    "candidate", "best_of_two_solves",
+    "candidate", "best_of_two_solves", "one_or_two_solves", "solve_in",
 ]  # fmt: skip
 
 DEFAULT_TAU_BRACKET = (1e-2, 1e2)
@@ -69,11 +70,13 @@ def max_volume_design(
 ) -> FeedbackDesign:
     """Solve (16) or (31) for a fixed τ, verify, and return the design.
 
-    The SDP is solved twice: first in coordinates scaled by the constraint rows and a
-    balancing of A (:func:`initial_scaling`), then in the coordinates x = T x̃ with T the Cholesky factor
-    of the first solution, where X̃ ≈ I is well conditioned whatever the units of the
-    states. Each solution is mapped back, its rows are restored if the solver's error
-    left them above 1 − SOLVE_MARGIN (:func:`restore_rows`), and it is verified in the
+    The SDP (as conic data: :mod:`._conic_design`) is solved once in the units-independent
+    coordinates of :func:`riccati_coordinates` (:func:`one_or_two_solves`). Where they do not
+    exist, or that answer fails verification, it is solved twice: first in coordinates scaled
+    by the constraint rows and a balancing of A (:func:`initial_scaling`), then in the
+    coordinates x = T x̃ with T the Cholesky factor of the first solution, where X̃ ≈ I is well
+    conditioned whatever the units of the states. Each solution is mapped back, its rows are
+    restored if the solver's error left them above 1 − SOLVE_MARGIN (:func:`restore_rows`), and it is verified in the
     original coordinates; the verified one of larger volume is returned. The rows are
     ``constraints`` and the sector's range (:func:`~lurempc._problem.check_problem`).
     """
@@ -83,13 +86,13 @@ def max_volume_design(
     halves = None if Q is None or R is None else (lmi.symmetric_sqrt(Q), lmi.symmetric_sqrt(R))
 
     def attempt(T: FloatArray) -> Candidate:
-        X, K, alpha, status = _solve_in(
+        X, K, alpha, status = solve_in(
             system, rows, T, tau=tau, halves=halves, alpha_max=alpha_max, solver_options=solver_options, what=what
         )
         Qh, Rh = (None, None) if halves is None else halves
         return candidate(system, rows, X, K, alpha, tau, status, Q_half=Qh, R_half=Rh)
 
-    best = best_of_two_solves(attempt, initial_scaling(system, rows), what)
+    best = one_or_two_solves(attempt, system, rows, what)
     return FeedbackDesign(
         system,
         constraints,
@@ -190,30 +193,87 @@ def initial_scaling(system: LureSystem, constraints: Constraints) -> FloatArray:
     return np.diag(np.where(bounded, 1.0 / np.where(bounded, w, 1.0), balance * ratio))
 
 
-def _solve_in(
+def solve_in(
     system: LureSystem,
     constraints: Constraints,
     T: FloatArray,
     *,
     tau: float,
     halves: tuple[FloatArray, FloatArray] | None,
-    alpha_max: float | None,
-    solver_options: dict[str, Any] | None,
+    alpha_max: float | None = None,
+    K: FloatArray | None = None,
+    solver_options: dict[str, Any] | None = None,
     what: str,
 ) -> tuple[FloatArray, FloatArray, float, str]:
-    """Solve in the coordinates x = T x̃ and map (X, K, α) back: X = T X̃ Tᵀ, K = K̃ T⁻¹.
+    """Solve (16)/(31) (or either with Y = K X) in the coordinates x = T x̃; map (X, K, α) back.
 
     The change of variables is exact: the transformed plant is (T⁻¹AT, T⁻¹B, T⁻¹G, HT),
-    the rows c_iᵀT, and Q's factor Tᵀ Q^{1/2} (any F with F Fᵀ = TᵀQT serves in (26)).
+    the rows c_iᵀT, Q's factor Tᵀ Q^{1/2} (any F with F Fᵀ = TᵀQT serves in (26)), a fixed
+    gain K T; and X = T X̃ Tᵀ, K = K̃ T⁻¹.
+
+    Raises
+    ------
+    InfeasibleError
+        If Clarabel reports the problem infeasible.
+    SolverError
+        If it stops without a usable answer (its exception is chained).
     """
     Ti = np.linalg.inv(T)
     s = LureSystem(Ti @ system.A @ T, Ti @ system.B, Ti @ system.G, system.H @ T, system.beta)
     c = Constraints(constraints.C @ T, constraints.D)
-    Qh, Rh = (None, None) if halves is None else (T.T @ halves[0], halves[1])
-    lp = sdp.build_problem(s, c, tau=tau, objective="max_volume", Q_half=Qh, R_half=Rh, alpha_max=alpha_max)
-    info = sdp.solve(lp, what=what, solver_options=solver_options)
-    Xt, Kt, alpha = sdp.values(lp, what=what)
-    return symmetric(T @ Xt @ T.T), Kt @ Ti, alpha, info.status
+    scaled = None if halves is None else (T.T @ halves[0], halves[1])
+    K_fixed = None if K is None else K @ T
+    try:
+        ans = solve_max_volume(
+            s, c, tau=tau, halves=scaled, alpha_max=alpha_max, K=K_fixed, solver_options=solver_options
+        )
+    except Exception as exc:  # Clarabel signals bad data with a plain Exception
+        detail = f"{type(exc).__name__}: {str(exc)[:200]}"
+        raise SolverError(f"{what}: {_SOLVER_STOPPED} ({detail})", status="solver_error") from exc
+    if ans.status in INFEASIBLE_STATUSES:
+        raise InfeasibleError(
+            f"{what}: the LMIs are infeasible (solver status {ans.status!r}). "
+            "Try another tau, looser constraints, or a state closer to the origin.",
+            status=ans.status,
+        )
+    if ans.status not in OK_STATUSES or ans.X is None or ans.alpha is None:
+        raise SolverError(f"{what}: {_SOLVER_STOPPED} (status {ans.status!r})", status=ans.status)
+    if ans.Y is None:
+        Kt = K_fixed
+    else:
+        try:
+            Kt = np.linalg.solve(ans.X, ans.Y.T).T
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(f"{what}: the solver's X is singular: not a certificate", status="solver_error") from exc
+    return symmetric(T @ ans.X @ T.T), Kt @ Ti, ans.alpha, ans.status
+
+
+_SOLVER_STOPPED = (
+    "Clarabel stopped without a usable solution. The problem may be badly scaled or nearly infeasible: "
+    "try another tau, check the units of the data, or loosen solver_options (e.g. {'max_iter': 500})"
+)
+
+
+def one_or_two_solves(
+    attempt: Callable[[FloatArray], Candidate], system: LureSystem, rows: Constraints, what: str
+) -> Candidate:
+    """One solve in the units-independent coordinates of :func:`riccati_coordinates`, if they
+    exist and its answer verifies; otherwise :func:`best_of_two_solves`.
+
+    The Riccati coordinates change with the units of the states exactly as the states do, so
+    the one solve gives the same ellipsoid in every unit system (to the solver's accuracy),
+    which the second solve of :func:`best_of_two_solves` otherwise buys.
+    """
+    T = riccati_coordinates(system, rows)
+    if T is not None:
+        try:
+            first = attempt(T)
+            if first.certificate.ok:
+                return first
+            LOGGER.debug("%s: the answer in Riccati coordinates failed verification; solving twice", what)
+        except SolverError as exc:
+            LOGGER.debug("%s: no answer in Riccati coordinates (%s); solving twice", what, exc.status)
+    return best_of_two_solves(attempt, initial_scaling(system, rows), what)
 
 
 def restore_rows(constraints: Constraints, X: FloatArray, K: FloatArray, alpha: float) -> tuple[FloatArray, float]:

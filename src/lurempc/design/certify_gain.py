@@ -16,9 +16,9 @@ diag(I_n, c I_p), and (10) does not involve α or τ), so the optimal X does not
 and τ = 1 is used. For every γ in the sector [0, β] the ellipsoid E = {xᵀX⁻¹x ≤ 1} is then
 invariant under u = K x, every row holds on it, and x → 0 from E.
 
-As in :mod:`lurempc.design.ellipsoid_design`, the SDP is solved in scaled coordinates
-(constraint rows and a balancing of A, then the Cholesky factor of the first solution), so
-the result does not depend on the units of the states, and the solution is verified
+As for the designs, the SDP is solved in units-independent coordinates (those of an LQR
+Riccati solution, or a scaling by the constraint rows followed by the Cholesky factor of the
+first solution), so the result does not depend on the units of the states, and the solution is verified
 independently with :func:`lurempc.certify.certify` at the returned numbers.
 """
 
@@ -27,21 +27,16 @@ from __future__ import annotations
 import time
 from typing import Any
 
-import cvxpy as cp
-import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import lmi
 from .._problem import check_problem
 from .._solver import check_solver_options
-from .._validation import FloatArray, as_matrix, symmetric
-from ..certify import SOLVE_MARGIN
+from .._validation import FloatArray, as_matrix
 from ..constraints import Constraints
-from ..errors import InfeasibleError, LurempcError, SolverError
+from ..errors import InfeasibleError, LurempcError
 from ..sector_margin import require_hurwitz, sector_margin
 from ..system import LureSystem
-from . import _sdp as sdp
-from ._ellipsoid_design import Candidate, best_of_two_solves, candidate, initial_scaling
+from ._ellipsoid_design import Candidate, candidate, one_or_two_solves, solve_in
 from .result import FeedbackDesign
 
 __all__ = ["certify_feedback", "THEOREM", "TAU"]
@@ -50,28 +45,6 @@ THEOREM = "certified gain (Theorem 1, K fixed)"
 """The ``theorem`` label of the returned :class:`FeedbackDesign`."""
 TAU = 1.0
 """The S-procedure multiplier of (9): redundant when K is fixed too (module docstring)."""
-
-
-def _solve_in(
-    system: LureSystem, rows: Constraints, K: FloatArray, T: FloatArray, solver_options: dict[str, Any] | None
-) -> tuple[FloatArray, float, str]:
-    """Solve (16) with Y = K X in the coordinates x = T x̃; return X = T X̃ Tᵀ, α and the status.
-
-    The transformed plant is (T⁻¹AT, T⁻¹B, T⁻¹G, HT), its gain K T, its closed-loop rows (C + DK) T.
-    """
-    Ti = np.linalg.inv(T)
-    s = LureSystem(Ti @ system.A @ T, Ti @ system.B, Ti @ system.G, system.H @ T, system.beta)
-    C, D = rows.lmi_rows()
-    W = (C + D @ K) @ T
-    n, eps = system.n, SOLVE_MARGIN
-    X, alpha = cp.Variable((n, n), symmetric=True, name="X"), cp.Variable(name="alpha")
-    M = lmi.sector_decrease(s, X, (K @ T) @ X, alpha, TAU)
-    cons = [M >> eps * np.eye(n + system.p), alpha >= eps] + [w @ X @ w <= 1.0 - eps for w in W]
-    problem = cp.Problem(cp.Maximize(cp.log_det(X)), cons)
-    info = sdp.solve_problem(problem, what=THEOREM, solver_options=solver_options)
-    if X.value is None or alpha.value is None:
-        raise SolverError(f"{THEOREM}: the solver returned no solution", status=info.status)
-    return symmetric(T @ symmetric(np.asarray(X.value)) @ T.T), float(np.asarray(alpha.value)), info.status
 
 
 def _infeasible(system: LureSystem, K: FloatArray, exc: InfeasibleError) -> InfeasibleError:
@@ -151,11 +124,13 @@ def certify_feedback(
     t0 = time.perf_counter()
 
     def attempt(T: FloatArray) -> Candidate:
-        X, alpha, status = _solve_in(system, rows, K_, T, solver_options)
+        X, _, alpha, status = solve_in(
+            system, rows, T, tau=TAU, halves=None, K=K_, solver_options=solver_options, what=THEOREM
+        )
         return candidate(system, rows, X, K_, alpha, TAU, status)
 
     try:
-        best = best_of_two_solves(attempt, initial_scaling(system, rows), THEOREM)
+        best = one_or_two_solves(attempt, system, rows, THEOREM)
     except InfeasibleError as exc:
         raise _infeasible(system, K_, exc) from exc
     return FeedbackDesign(
