@@ -7,8 +7,10 @@ import pytest
 import scipy.linalg as sla
 
 import lurempc as lm
+from lurempc import lmi
 from lurempc.certify import ROW_TOL, STRICT_TOL
 from lurempc.design import _ellipsoid_design as ellipsoid_design
+from lurempc.design import _sdp as sdp
 from lurempc.simulate import simulate
 
 from .conftest import SOLVER_RTOL
@@ -303,3 +305,59 @@ def test_theorem1_bad_tau_and_theorem2_failures(arm, monkeypatch):
     _tripled_gain(monkeypatch)
     with pytest.raises(lm.VerificationError):
         lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, alpha_max=5.0)
+
+
+def _chain(N):
+    """N masses with unit springs, damping 0.1, a nonlinear spring in [0, 0.5 z] between neighbours."""
+    n, p = 2 * N, N - 1
+    stiff = 2.0 * np.eye(N) - np.eye(N, k=1) - np.eye(N, k=-1)
+    A = np.block([[np.zeros((N, N)), np.eye(N)], [-stiff, -0.1 * np.eye(N)]])
+    B = np.vstack([np.zeros((N, N)), np.eye(N)])
+    H, G = np.zeros((p, n)), np.zeros((n, p))
+    for j in range(p):
+        H[j, j], H[j, j + 1] = -1.0, 1.0
+        G[N + j, j], G[N + j + 1, j] = 1.0, -1.0
+    cons = lm.Constraints.box(n, N, x_max=[4.0] * N + [None] * N, u_max=1.0)
+    return lm.LureSystem(A, B, G, H, beta=0.5), cons, 0.1 * np.eye(n), 0.1 * np.eye(N)
+
+
+REFERENCE_RTOL = 1e-6  # the optimum of the conic data against the CVXPY reference: both solved to Clarabel's 1e-8
+
+
+@pytest.mark.parametrize("theorem", ["Theorem 1", "Theorem 2"])
+@pytest.mark.parametrize("plant", ["arm", "chain"])
+def test_the_conic_data_reach_the_optimum_of_the_reference_formulation(arm, plant, theorem):
+    """The library's conic data (scalar state rows, stacked rows, one solve in Riccati coordinates)
+    and the CVXPY formulation with one LMI per row, as the paper writes (16) and (31), have one optimum."""
+
+    if plant == "arm":
+        s, c, Q, R = arm.system, arm.constraints, arm.Q, arm.R
+    else:
+        s, c, Q, R = _chain(3)
+    halves = {} if theorem == "Theorem 1" else {"Q_half": lmi.symmetric_sqrt(Q), "R_half": lmi.symmetric_sqrt(R)}
+    if theorem == "Theorem 1":
+        d = lm.design_linear_feedback(s, c, tau=2.68)
+    else:
+        d = lm.design_terminal_region(s, c, Q, R, tau=2.68, alpha_max=5.0)
+    lp = sdp.build_problem(s, c, tau=2.68, objective="max_volume", alpha_max=None if not halves else 5.0, **halves)
+    sdp.solve(lp, what="reference")
+    reference = float(np.linalg.slogdet(lp.X.value)[1])
+    assert d.log_det == pytest.approx(reference, rel=REFERENCE_RTOL, abs=REFERENCE_RTOL)
+
+
+def test_algorithm1_steps_reach_the_optimum_of_the_reference_formulation(arm):
+    """Each (33) + (42) step of Algorithm 1 as conic data has the α of the CVXPY formulation (same x_j, X_{j−1})."""
+
+    table = lm.design_offline_table(
+        arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, alpha_max=arm.alpha_max, n_ellipsoids=4
+    )
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    lp = sdp.build_problem(
+        arm.system, arm.constraints, tau=arm.tau, objective="min_alpha", Q_half=Qh, R_half=Rh,
+        with_point=True, with_nesting=True,
+    )  # fmt: skip
+    for j in range(1, 4):
+        lp.point.value = table.points[j - 1]
+        lp.X_outer.value = table.alpha[j - 1] * np.linalg.inv(table.P[j - 1])
+        sdp.solve(lp, what="reference")
+        assert table.alpha[j] == pytest.approx(float(lp.alpha.value), rel=REFERENCE_RTOL)

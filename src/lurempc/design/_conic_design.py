@@ -38,7 +38,9 @@ from ..certify import SOLVE_MARGIN
 from ..constraints import Constraints
 from ..system import LureSystem
 
-__all__ = ["DESIGN_SETTINGS", "ConicAnswer", "solve_max_volume", "riccati_coordinates", "distinct_rows"]
+__all__ = [
+    "DESIGN_SETTINGS", "ConicAnswer", "solve_max_volume", "solve_nested", "riccati_coordinates", "distinct_rows",
+]  # fmt: skip
 
 DESIGN_SETTINGS: dict[str, Any] = {"verbose": False, "direct_solve_method": "faer", "max_threads": 1}
 """Clarabel's settings for the designs, which the caller's ``solver_options`` override.
@@ -63,16 +65,18 @@ class Layout:
     Y: IntArray | None  # None when K is fixed (Y = K X)
     alpha: int
     U: IntArray | None  # slack of the stacked rows
-    Delta: IntArray  # lower-triangular log-det factor
-    t: IntArray  # epigraph variables of the log-det objective
+    Delta: IntArray  # lower-triangular log-det factor (all −1 without the log-det objective)
+    t: IntArray  # epigraph variables of the log-det objective (empty without it)
 
 
-def _layout(n: int, m: int, *, with_Y: bool, stacked: int) -> Layout:
-    sizes = [n * (n + 1) // 2, m * n if with_Y else 0, 1, stacked * (stacked + 1) // 2, n * (n + 1) // 2, n]
+def _layout(n: int, m: int, *, with_Y: bool, stacked: int, log_det: bool = True) -> Layout:
+    tri = n * (n + 1) // 2
+    sizes = [tri, m * n if with_Y else 0, 1, stacked * (stacked + 1) // 2, tri if log_det else 0, n if log_det else 0]
     starts = np.concatenate([[0], np.cumsum(sizes)])
     ids = [np.arange(starts[i], starts[i + 1]) for i in range(len(sizes))]
     Delta = -np.ones((n, n), dtype=int)
-    Delta[np.tril_indices(n)] = ids[4]
+    if log_det:
+        Delta[np.tril_indices(n)] = ids[4]
     return Layout(
         n_vars=int(starts[-1]),
         X=_symmetric_index(n, ids[0]),
@@ -272,7 +276,7 @@ def _row_cones(V: Layout, C: FloatArray, D: FloatArray, K: FloatArray | None) ->
     is_state = ~np.any(D != 0.0, axis=1) if V.Y is not None else np.ones(C.shape[0], dtype=bool)
     blocks: list[ConeBlock] = []
     if np.any(is_state):
-        W = C[is_state] if V.Y is not None else C + D @ K
+        W = C[is_state] if K is None else C + D @ K
         blocks.append(_scalar_rows(V, W))
     if np.all(is_state):
         return blocks
@@ -341,24 +345,8 @@ class ConicAnswer:
     iterations: int
 
 
-def _problem_data(
-    s: LureSystem,
-    C: FloatArray,
-    D: FloatArray,
-    *,
-    tau: float,
-    halves: tuple[FloatArray, FloatArray] | None,
-    alpha_max: float | None,
-    K: FloatArray | None,
-) -> tuple[Layout, tuple[Any, ...]]:
-    """Layout and Clarabel data (P, q, A, b, cones) of (16)/(31), or (16)/(31) with Y = K X."""
-    stacked = 0 if K is not None else int(np.sum(np.any(D != 0.0, axis=1)))
-    V = _layout(s.n, s.m, with_Y=K is None, stacked=stacked)
-    blocks = [_decrease_lmi(V, s, tau, halves, K), *_row_cones(V, C, D, K)]
-    if alpha_max is not None:
-        blocks.append(_nonnegative(_constant([[alpha_max]]) - _alpha_times(V, [[1.0]])))
-    log_det, q = _log_det_cones(V)
-    blocks += log_det
+def _assemble(V: Layout, blocks: list[ConeBlock], q: FloatArray) -> tuple[Any, ...]:
+    """Clarabel's (P, q, A, b, cones) from the cone blocks."""
     off = np.cumsum([0] + [blk.b.size for blk in blocks])
     rows = np.concatenate([blk.rows + o for blk, o in zip(blocks, off, strict=False)])
     A = sp.csc_matrix(
@@ -368,7 +356,24 @@ def _problem_data(
     A.eliminate_zeros()  # Clarabel's chordal decomposition reads the pattern: no stored zeros
     b = np.concatenate([blk.b for blk in blocks])
     cones = [cone for blk in blocks for cone in blk.cones]
-    return V, (sp.csc_matrix((V.n_vars, V.n_vars)), q, A, b, cones)
+    return sp.csc_matrix((V.n_vars, V.n_vars)), q, A, b, cones
+
+
+def _solve(V: Layout, data: tuple[Any, ...], solver_options: dict[str, Any] | None) -> ConicAnswer:
+    import clarabel
+
+    settings = clarabel_settings(DESIGN_SETTINGS, dict(solver_options or {}))
+    solution = clarabel.DefaultSolver(*data, settings).solve()
+    status = CLARABEL_STATUS.get(str(solution.status), "solver_error")
+    z = np.asarray(solution.x, dtype=float)
+    if not np.all(np.isfinite(z)) or z.size != V.n_vars:
+        return ConicAnswer(status, None, None, None, int(solution.iterations))
+    Y = None if V.Y is None else z[V.Y]
+    return ConicAnswer(status, symmetric(z[V.X]), Y, float(z[V.alpha]), int(solution.iterations))
+
+
+def _stacked_count(D: FloatArray, K: FloatArray | None) -> int:
+    return 0 if K is not None else int(np.sum(np.any(D != 0.0, axis=1)))
 
 
 def solve_max_volume(
@@ -400,18 +405,45 @@ def solve_max_volume(
         The status in CVXPY's words (:data:`lurempc._solver.CLARABEL_STATUS`); X, Y, α are
         None unless a finite answer came back. The caller verifies it.
     """
-    import clarabel
-
     C, D = distinct_rows(constraints)
-    V, data = _problem_data(system, C, D, tau=tau, halves=halves, alpha_max=alpha_max, K=K)
-    settings = clarabel_settings(DESIGN_SETTINGS, dict(solver_options or {}))
-    solution = clarabel.DefaultSolver(*data, settings).solve()
-    status = CLARABEL_STATUS.get(str(solution.status), "solver_error")
-    z = np.asarray(solution.x, dtype=float)
-    if not np.all(np.isfinite(z)) or z.size != V.n_vars:
-        return ConicAnswer(status, None, None, None, int(solution.iterations))
-    Y = None if V.Y is None else z[V.Y]
-    return ConicAnswer(status, symmetric(z[V.X]), Y, float(z[V.alpha]), int(solution.iterations))
+    V = _layout(system.n, system.m, with_Y=K is None, stacked=_stacked_count(D, K))
+    blocks = [_decrease_lmi(V, system, tau, halves, K), *_row_cones(V, C, D, K)]
+    if alpha_max is not None:
+        blocks.append(_nonnegative(_constant([[alpha_max]]) - _alpha_times(V, [[1.0]])))
+    log_det, q = _log_det_cones(V)
+    return _solve(V, _assemble(V, blocks + log_det, q), solver_options)
+
+
+def solve_nested(
+    system: LureSystem,
+    constraints: Constraints,
+    *,
+    tau: float,
+    halves: tuple[FloatArray, FloatArray],
+    point: FloatArray,
+    X_outer: FloatArray,
+    solver_options: dict[str, Any] | None = None,
+) -> ConicAnswer:
+    """Problem (33) at ``point`` with the nesting (42) under ``X_outer`` (Algorithm 1, step 3).
+
+    Minimise α subject to (26) ⪰ εI, (27) for every row, (33b) ``[[1, xᵀ/√(1−ε)], [·, X]] ⪰ 0``,
+    ``X_outer − X ⪰ εI``, ``X ⪰ εI`` and ``α ≥ ε``: the feasible set of
+    :func:`lurempc.design._sdp.build_problem` with ``objective="min_alpha"``, ``with_point`` and
+    ``with_nesting``.
+    """
+    C, D = distinct_rows(constraints)
+    n = system.n
+    V = _layout(n, system.m, with_Y=True, stacked=_stacked_count(D, None), log_det=False)
+    Xv = _unknowns(V.X)
+    x = (np.asarray(point, dtype=float) / np.sqrt(1.0 - EPS))[None, :]
+    blocks = [_decrease_lmi(V, system, tau, halves, None), *_row_cones(V, C, D, None)]
+    blocks.append(_psd(_block_matrix([[_constant([[1.0]]), _constant(x)], [None, Xv]])))
+    blocks.append(_psd(_minus_eps(_constant(X_outer) - Xv)))
+    blocks.append(_psd(_minus_eps(Xv)))
+    blocks.append(_nonnegative(_alpha_times(V, [[1.0]]) - _constant([[EPS]])))
+    q = np.zeros(V.n_vars)
+    q[V.alpha] = 1.0
+    return _solve(V, _assemble(V, blocks, q), solver_options)
 
 
 # -- coordinates --------------------------------------------------------------------------

@@ -20,13 +20,14 @@ from ..certify import SOLVE_MARGIN, Certificate, certify, row_values
 from ..constraints import Constraints
 from ..errors import ArgumentError, InfeasibleError, SolverError, VerificationError
 from ..system import LureSystem
-from ._conic_design import riccati_coordinates, solve_max_volume
+from ._conic_design import ConicAnswer, riccati_coordinates, solve_max_volume
 from .result import FeedbackDesign
 
 __all__ = [
     "max_volume_design", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
     "DEFAULT_TAU_BRACKET", "MAX_TAU_BRACKET", "ROW_SAFETY", "restore_rows", "initial_scaling", "Candidate",
-    "candidate", "best_of_two_solves", "one_or_two_solves", "solve_in",
+    "candidate", "best_of_two_solves", "one_or_two_solves", "solve_in", "checked_answer",
+    "answer_gain",
 ]  # fmt: skip
 
 DEFAULT_TAU_BRACKET = (1e-2, 1e2)
@@ -223,10 +224,30 @@ def solve_in(
     c = Constraints(constraints.C @ T, constraints.D)
     scaled = None if halves is None else (T.T @ halves[0], halves[1])
     K_fixed = None if K is None else K @ T
-    try:
-        ans = solve_max_volume(
+    ans = checked_answer(
+        lambda: solve_max_volume(
             s, c, tau=tau, halves=scaled, alpha_max=alpha_max, K=K_fixed, solver_options=solver_options
-        )
+        ),
+        what,
+    )
+    Xt, Yt, alpha, status = ans
+    Kt = K_fixed if K_fixed is not None else answer_gain(Xt, Yt, what)
+    return symmetric(T @ Xt @ T.T), Kt @ Ti, alpha, status
+
+
+def checked_answer(solve: Callable[[], ConicAnswer], what: str) -> tuple[FloatArray, FloatArray | None, float, str]:
+    """Run a conic solve; (X, Y, α, status) of a complete answer with status optimal or
+    optimal_inaccurate (Y None if K was fixed), or a typed error.
+
+    Raises
+    ------
+    InfeasibleError
+        If Clarabel reports the problem infeasible.
+    SolverError
+        If it raises (the exception is chained) or stops without a usable answer.
+    """
+    try:
+        ans = solve()
     except Exception as exc:  # Clarabel signals bad data with a plain Exception
         detail = f"{type(exc).__name__}: {str(exc)[:200]}"
         raise SolverError(f"{what}: {_SOLVER_STOPPED} ({detail})", status="solver_error") from exc
@@ -238,14 +259,15 @@ def solve_in(
         )
     if ans.status not in OK_STATUSES or ans.X is None or ans.alpha is None:
         raise SolverError(f"{what}: {_SOLVER_STOPPED} (status {ans.status!r})", status=ans.status)
-    if ans.Y is None:
-        Kt = K_fixed
-    else:
-        try:
-            Kt = np.linalg.solve(ans.X, ans.Y.T).T
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(f"{what}: the solver's X is singular: not a certificate", status="solver_error") from exc
-    return symmetric(T @ ans.X @ T.T), Kt @ Ti, ans.alpha, ans.status
+    return ans.X, ans.Y, ans.alpha, ans.status
+
+
+def answer_gain(X: FloatArray, Y: FloatArray | None, what: str) -> FloatArray:
+    """K = Y X⁻¹, or a :class:`SolverError` if X is singular."""
+    try:
+        return np.asarray(np.linalg.solve(X, np.asarray(Y).T).T)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SolverError(f"{what}: the solver's X is singular: not a certificate", status="solver_error") from exc
 
 
 _SOLVER_STOPPED = (

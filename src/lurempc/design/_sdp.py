@@ -1,4 +1,8 @@
-"""The one parametrised SDP behind Theorems 1–3 and Algorithm 1.
+"""The SDPs of Theorems 1–3 and Algorithm 1 as one parametrised CVXPY problem: the reference formulation.
+
+The library solves these problems as conic data handed to Clarabel (:mod:`._conic_design`,
+:mod:`lurempc.control._conic`); this module writes them as the paper does, one LMI per
+constraint row, and is the independent formulation their optima are tested against.
 
 Variables X = Xᵀ (n×n), Y (m×n), α (scalar); τ is fixed (Remark 1). Depending on the
 arguments the problem is

@@ -8,8 +8,8 @@ Offline, for j = 0..N−1:
   (33b) x_j ∈ E_j, (33c) = (26), (33d) = (27), with the nesting LMI (42)
   X_j ⪯ X_{j−1}, so E_j ⊆ E_{j−1}.
 
-One CVXPY problem (DPP parameters) is built for all
-j ≥ 1 and re-solved with its parameters ``point`` = x_j and ``X_outer`` = X_{j−1}.
+Each problem is handed to Clarabel as conic data (state rows as scalars, the other rows in
+one LMI: :mod:`._conic_design`), built in a few milliseconds.
 Every entry is verified independently (:func:`lurempc.certify.certify`: the decrease
 LMI (26), the constraint rows, x_j ∈ E_j, and E_j ⊆ E_{j−1}) before the table is
 returned. Algorithm 2 (the online look-up) is :class:`lurempc.control.OfflineMPC`.
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -44,8 +45,8 @@ from ..ellipsoid import Ellipsoid
 from ..errors import ArgumentError, DimensionError, OutsideRegionError
 from ..lookup import LookupTable
 from ..system import LureSystem
-from . import _sdp as sdp
-from ._ellipsoid_design import check_alpha_max, check_design_problem, max_volume_design
+from ._conic_design import solve_nested
+from ._ellipsoid_design import answer_gain, check_alpha_max, check_design_problem, checked_answer, max_volume_design
 from .result import FeedbackDesign
 
 __all__ = ["design_offline_table", "FIRST_POINT_FRACTION"]
@@ -219,11 +220,6 @@ def _inner_entries(
     Qh, Rh = lmi.symmetric_sqrt(weights[0]), lmi.symmetric_sqrt(weights[1])
     Ps, Ks, alphas = [outer.P], [outer.K], [outer.alpha]
     X_prev = shape_matrix(outer.P, outer.alpha)
-    if pts.shape[0] == 0:
-        return Ps, Ks, alphas
-    lp = sdp.build_problem(
-        system, rows, tau=tau, objective="min_alpha", Q_half=Qh, R_half=Rh, with_point=True, with_nesting=True
-    )
     for j, xj in enumerate(pts, start=1):
         s = float(xj @ np.linalg.solve(X_prev, xj))
         if not s < 1.0:
@@ -231,12 +227,11 @@ def _inner_entries(
                 f"Algorithm 1, step j={j}: x_{j} = {xj.tolist()} is not in the interior of "
                 f"E_{j - 1} (x_jᵀX_{j - 1}⁻¹x_j = {s:.6g} >= 1); choose points closer to the origin"
             )
-        lp.point.value = xj  # type: ignore[union-attr]
-        lp.X_outer.value = X_prev  # type: ignore[union-attr]
         what = f"Algorithm 1, j={j} (problem 33 with nesting 42, x_j={np.round(xj, 6).tolist()})"
-        sdp.solve(lp, what=what, solver_options=solver_options)
-        X, K, a = sdp.values(lp, what=what)
-        P = symmetric(a * np.linalg.inv(X))
+        step = partial(solve_nested, system, rows, tau=tau, halves=(Qh, Rh), point=xj, X_outer=X_prev)
+        Xj, Yj, a, _ = checked_answer(partial(step, solver_options=solver_options), what)
+        K = answer_gain(Xj, Yj, what)
+        P = symmetric(a * np.linalg.inv(Xj))
         X = shape_matrix(P, a)
         certify(system, rows, X, K, a, tau, Q_half=Qh, R_half=Rh, point=xj, X_outer=X_prev).require(what)
         Ps.append(P)
