@@ -223,6 +223,13 @@ CASES = [
         "K must have shape",
     ),
     (
+        "design_coverage",
+        "X not positive definite",
+        lambda: lm.design_coverage(S, C, -np.eye(2), [[-1.0, -1.0]]),
+        lm.ArgumentError,
+        "X must be",
+    ),
+    (
         "FeedbackDesign",
         "Q without R",
         lambda: lm.FeedbackDesign(S, C, K=[[-1.0, -1.0]], P=np.eye(2), alpha=1.0, tau=1.0, theorem="t", Q=Q),
@@ -513,6 +520,7 @@ EXEMPT = {
     "FittedSector": "a result record of fit_sector",
     "Trajectory": "a result record of simulate",
     "RunRecord": "a result record of simulate_batch",
+    "DesignCoverage": "a result record of design_coverage",
     "examples": "a module",
     "io": "a module",
     "nonlinearities": "a module",

@@ -15,8 +15,10 @@ from .certify import Certificate
 from .constraints import Constraints
 from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, QuadraticSwitch, RobustMPC
 from .design import (
+    DesignCoverage,
     FeedbackDesign,
     certify_feedback,
+    design_coverage,
     design_linear_feedback,
     design_offline_table,
     design_terminal_region,
@@ -147,6 +149,8 @@ __all__ = [
     "TableFormatError",
     "VerificationError",
     "design_linear_feedback",
+    "design_coverage",
+    "DesignCoverage",
     "certify_feedback",
     "design_terminal_region",
     "examples",

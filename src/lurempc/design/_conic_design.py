@@ -39,7 +39,8 @@ from ..constraints import Constraints
 from ..system import LureSystem
 
 __all__ = [
-    "DESIGN_SETTINGS", "ConicAnswer", "solve_max_volume", "solve_nested", "riccati_coordinates", "distinct_rows",
+    "DESIGN_SETTINGS", "ConicAnswer", "solve_max_volume", "solve_nested", "solve_inscribed", "riccati_coordinates",
+    "distinct_rows",
 ]  # fmt: skip
 
 DESIGN_SETTINGS: dict[str, Any] = {"verbose": False, "direct_solve_method": "faer", "max_threads": 1}
@@ -443,6 +444,20 @@ def solve_nested(
     blocks.append(_nonnegative(_alpha_times(V, [[1.0]]) - _constant([[EPS]])))
     q = np.zeros(V.n_vars)
     q[V.alpha] = 1.0
+    return _solve(V, _assemble(V, blocks, q), solver_options)
+
+
+def solve_inscribed(rows: FloatArray, solver_options: dict[str, Any] | None = None) -> ConicAnswer:
+    """The largest centred ellipsoid {xᵀX⁻¹x ≤ 1} in the polytope {|cᵢx| ≤ 1}: maximise log det X
+    s.t. cᵢᵀ X cᵢ ≤ 1 for every row cᵢ of ``rows`` (bounded only if the rows span ℝⁿ)."""
+    n = rows.shape[1]
+    V = _layout(n, 0, with_Y=False, stacked=0)
+    r = rows.shape[0]
+    ww = np.einsum("ri,rj->rij", rows, rows).reshape(r, n * n)
+    rr, ij = np.nonzero(ww)
+    F = Affine(rr, V.X.ravel()[ij], ww[rr, ij], np.zeros((r, 1)))
+    log_det, q = _log_det_cones(V)
+    blocks = [_nonnegative(_constant(np.ones((r, 1))) - F), *log_det]
     return _solve(V, _assemble(V, blocks, q), solver_options)
 
 

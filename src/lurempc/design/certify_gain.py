@@ -37,6 +37,7 @@ from ..errors import InfeasibleError, LurempcError
 from ..sector_margin import require_hurwitz, sector_margin
 from ..system import LureSystem
 from ._ellipsoid_design import Candidate, candidate, one_or_two_solves, solve_in
+from .quality import warn_if_poor
 from .result import FeedbackDesign
 
 __all__ = ["certify_feedback", "THEOREM", "TAU"]
@@ -133,7 +134,7 @@ def certify_feedback(
         best = one_or_two_solves(attempt, system, rows, THEOREM)
     except InfeasibleError as exc:
         raise _infeasible(system, K_, exc) from exc
-    return FeedbackDesign(
+    design = FeedbackDesign(
         system,
         constraints,
         K=best.K,
@@ -144,3 +145,5 @@ def certify_feedback(
         status=best.status,
         solve_time=time.perf_counter() - t0,
     )
+    warn_if_poor(design.coverage(), "certify_feedback")
+    return design

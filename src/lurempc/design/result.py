@@ -35,6 +35,7 @@ from ..constraints import Constraints
 from ..ellipsoid import Ellipsoid
 from ..errors import ArgumentError, DesignFormatError, LurempcError, PlantMismatchError
 from ..system import LureSystem
+from .quality import DesignCoverage, design_coverage
 
 __all__ = ["FeedbackDesign", "FORMAT", "VERSION", "MAX_DESIGN_BYTES"]
 
@@ -163,6 +164,13 @@ class FeedbackDesign:
         """The verification margins as a dict."""
         return self.certificate.as_dict()
 
+    def coverage(self) -> DesignCoverage:
+        """How much of the constraint set the ellipsoid covers (:func:`~lurempc.design_coverage`):
+        its extent along every bounded state direction as a fraction of the bound, the share of
+        every input bound the law uses on it, and its volume relative to the largest centred
+        ellipsoid in the state polytope."""
+        return design_coverage(self.system, self.constraints, self.X, self.K)
+
     def with_timing(self, solve_time: float, tau_search: tuple[tuple[float, float], ...] = ()) -> FeedbackDesign:
         """The same certificate with other timing metadata (used by the τ search)."""
         out = copy.copy(self)
@@ -181,6 +189,7 @@ class FeedbackDesign:
             "P": np.asarray(self.P).tolist(),
             "K": np.asarray(self.K).tolist(),
             "margins": self.margins,
+            "coverage": self.coverage().as_dict(),
             "status": self.status,
             "solve_time_s": self.solve_time,
         }

@@ -19,6 +19,7 @@ from ._ellipsoid_design import (
     max_volume_design,
     search_tau,
 )  # fmt: skip
+from .quality import warn_if_poor
 from .result import FeedbackDesign
 
 __all__ = ["design_terminal_region"]
@@ -104,10 +105,14 @@ def design_terminal_region(
         )
 
     if tau is not None:
-        return design_at(positive_scalar("tau", tau))
+        design = design_at(positive_scalar("tau", tau))
+        warn_if_poor(design.coverage(), "Theorem 2")
+        return design
     if amax is None:
         raise ArgumentError(
             "design_terminal_region: tau=None needs alpha_max (without a bound on alpha "
             "the volume grows with tau towards Theorem 1's); pass alpha_max=... or tau=..."
         )
-    return search_tau(design_at, bracket=bracket, what="Theorem 2 tau search", show_progress=show)
+    design = search_tau(design_at, bracket=bracket, what="Theorem 2 tau search", show_progress=show)
+    warn_if_poor(design.coverage(), "Theorem 2")
+    return design

@@ -1,0 +1,187 @@
+"""How much of the constraint set a certified ellipsoid covers, and a warning when it is little.
+
+A design is valid whatever its size, but an ellipsoid that reaches 4 % of a state bound
+certifies almost nothing there: the input bound, the sector or the decrease condition has
+shrunk it. :func:`design_coverage` measures, for the ellipsoid E = {xᵀX⁻¹x ≤ 1} and the law
+u = K x,
+
+* its extent along every bounded state direction as a fraction of the bound,
+  ``max over E of |cᵢx| = √(cᵢᵀXcᵢ)`` (Lemma 1, eq. (7)) for each state row cᵢx ≤ 1 and each
+  row of the sector's range;
+* how much of each input (or mixed) row the law uses on E, ``√(wᵢᵀXwᵢ)``, wᵢ = cᵢ + Kᵀdᵢ;
+* its volume relative to the largest centred ellipsoid inside the polytope of the state
+  rows, ``(det X / det X_max)^{1/2}`` (None where the state rows do not bound every direction
+  of the state space, e.g. unconstrained velocities).
+
+:func:`warn_if_poor` issues a :class:`~lurempc.DesignWarning` when a state bound is reached
+by less than :data:`POOR_EXTENT` of it, or when the ellipsoid's semi-axes are on (geometric)
+average less than that fraction of those of the largest ellipsoid inside the state bounds.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._problem import check_problem
+from .._validation import FloatArray, as_matrix, as_symmetric, frozen
+from ..constraints import Constraints
+from ..errors import DesignWarning
+from ..system import LureSystem
+from ._conic_design import distinct_rows, solve_inscribed
+
+__all__ = ["DesignCoverage", "design_coverage", "warn_if_poor", "POOR_EXTENT"]
+
+POOR_EXTENT = 0.1
+"""A state bound that the ellipsoid reaches by less than this fraction is reported as poorly covered."""
+
+INSCRIBED_ROW_TOL = 1e-6
+"""The largest inscribed ellipsoid is used only if its rows hold to this (the solver's 1e-8, with room)."""
+
+
+@dataclass(frozen=True)
+class DesignCoverage:
+    """The reach of a certified ellipsoid in its constraint set (see the module docstring).
+
+    Attributes
+    ----------
+    state_rows : tuple of str
+        A label per bounded state direction (a state row, or a row of the sector's range).
+    extent : ndarray
+        max over E of the row value, per state row: 1 means the ellipsoid touches the bound.
+    input_rows : tuple of str
+        A label per row with an input term.
+    input_use : ndarray
+        max over E of the closed-loop row value, per input row.
+    volume_ratio : float or None
+        vol E / vol of the largest centred ellipsoid in the state polytope (≤ 1), or None if
+        the state rows do not bound the state.
+    mean_extent : float or None
+        ``volume_ratio ** (1/n)``: the geometric mean of E's semi-axes relative to that
+        ellipsoid's, comparable across dimensions.
+    """
+
+    state_rows: tuple[str, ...]
+    extent: FloatArray
+    input_rows: tuple[str, ...]
+    input_use: FloatArray
+    volume_ratio: float | None
+    mean_extent: float | None
+
+    def poorly_covered(self, threshold: float = POOR_EXTENT) -> tuple[str, ...]:
+        """The state rows reached by less than ``threshold`` of their bound."""
+        return tuple(label for label, e in zip(self.state_rows, self.extent, strict=True) if e < threshold)
+
+    def as_dict(self) -> dict[str, object]:
+        """A JSON-ready dict."""
+        return {
+            "state_extent": dict(zip(self.state_rows, map(float, self.extent), strict=True)),
+            "input_use": dict(zip(self.input_rows, map(float, self.input_use), strict=True)),
+            "volume_ratio": self.volume_ratio,
+            "mean_extent": self.mean_extent,
+        }
+
+
+def _label(c: FloatArray, names: tuple[str, ...]) -> str:
+    """``|x1| ≤ 1.571`` for a row on one variable, else the row written out (``0.5 x1 - x3 ≤ 1``)."""
+    nz = np.flatnonzero(c)
+    if nz.size == 1:
+        return f"|{names[nz[0]]}| ≤ {1.0 / abs(c[nz[0]]):.4g}"
+    return " + ".join(f"{c[j]:.3g} {names[j]}" for j in nz).replace("+ -", "- ") + " ≤ 1"
+
+
+def _names(system: LureSystem) -> tuple[str, ...]:
+    return tuple(system.state_names) + tuple(system.input_names)
+
+
+def design_coverage(system: LureSystem, constraints: Constraints, X: ArrayLike, K: ArrayLike) -> DesignCoverage:
+    """The coverage of E = {xᵀX⁻¹x ≤ 1} under u = K x in ``constraints`` and the sector's range.
+
+    Each ± pair of rows counts once (an ellipsoid is symmetric). See the module docstring;
+    :meth:`FeedbackDesign.coverage` is this function for a design.
+
+    Parameters
+    ----------
+    system : LureSystem
+    constraints : Constraints
+    X : array_like, shape (n, n)
+        The shape matrix of E, symmetric positive definite (``design.X``).
+    K : array_like, shape (m, n)
+        The gain of u = K x.
+
+    Returns
+    -------
+    DesignCoverage
+
+    Examples
+    --------
+    >>> import lurempc as lm
+    >>> arm = lm.examples.flexible_link_arm()
+    >>> d = lm.design_linear_feedback(arm.system, arm.constraints, tau=2.68)
+    >>> c = lm.design_coverage(arm.system, arm.constraints, d.X, d.K)
+    >>> c.state_rows, [round(float(e), 4) for e in c.extent], c.volume_ratio is None  # x2, x4 unbounded
+    (('|x1| ≤ 1.571', '|x3| ≤ 1.571'), [1.0, 1.0], True)
+    """
+    check_problem(system, constraints, what="design_coverage")
+    X = as_symmetric("X", X, system.n, definite="pd")
+    K = as_matrix("K", K, (system.m, system.n))
+    C, D = distinct_rows(constraints)
+    is_state = ~np.any(D != 0.0, axis=1)
+    Cs = C[is_state]
+    labels = [_label(c, system.state_names) for c in Cs]
+    if system.has_range:
+        R = system.range_rows()
+        Cs = np.vstack([Cs, R])
+        labels += [f"|z{i + 1}| ≤ {z:.4g} (sector range)" for i, z in enumerate(system.z_max) if np.isfinite(z)]
+    W = C[~is_state] + D[~is_state] @ K
+    extent = np.sqrt(np.einsum("ij,jk,ik->i", Cs, X, Cs))
+    use = np.sqrt(np.einsum("ij,jk,ik->i", W, X, W))
+    input_labels = tuple(_label(w, _names(system)) for w in np.hstack([C, D])[~is_state])
+    ratio = _volume_ratio(Cs, X)
+    mean = None if ratio is None else float(ratio ** (1.0 / system.n))
+    return DesignCoverage(tuple(labels), frozen(extent), input_labels, frozen(use), ratio, mean)
+
+
+def _volume_ratio(Cs: FloatArray, X: FloatArray) -> float | None:
+    n = X.shape[0]
+    if Cs.shape[0] == 0 or np.linalg.matrix_rank(Cs) < n:
+        return None
+    try:
+        ans = solve_inscribed(Cs)
+    except Exception:  # a diagnostic only: no ratio rather than no design
+        return None
+    if ans.X is None or ans.status not in ("optimal", "optimal_inaccurate"):
+        return None
+    X_max = ans.X
+    rows = np.einsum("ij,jk,ik->i", Cs, X_max, Cs)
+    sign, log_det_max = np.linalg.slogdet(X_max)
+    if sign <= 0 or np.any(rows > 1.0 + INSCRIBED_ROW_TOL):
+        return None
+    return float(np.exp(0.5 * (np.linalg.slogdet(X)[1] - log_det_max)))
+
+
+def warn_if_poor(coverage: DesignCoverage, what: str, *, stacklevel: int = 3) -> None:
+    """Warn (:class:`~lurempc.DesignWarning`) if a state bound is reached by less than POOR_EXTENT,
+    or the mean extent (:attr:`DesignCoverage.mean_extent`) is below it."""
+    poor = coverage.poorly_covered()
+    mean = coverage.mean_extent
+    thin = mean is not None and mean < POOR_EXTENT
+    if not poor and not thin:
+        return
+    extent = {label: float(e) for label, e in zip(coverage.state_rows, coverage.extent, strict=True)}
+    found = [f"it reaches only {100 * extent[label]:.1f} % of the bound {label}" for label in poor]
+    if mean is not None and thin:
+        found.append(
+            f"its semi-axes are {100 * mean:.1f} % (geometric mean) of those of the largest "
+            "ellipsoid inside the state bounds"
+        )
+    warnings.warn(
+        f"{what}: the certified ellipsoid is small: {'; '.join(found)}. The design is "
+        "valid but certifies little there: an input bound, the sector or the decrease condition limits it "
+        "(see design.coverage(); try a larger input bound, a smaller sector, or another tau)",
+        DesignWarning,
+        stacklevel=stacklevel,
+    )
