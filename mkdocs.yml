@@ -33,6 +33,7 @@ nav:
   - Getting started: getting-started.md
   - The model and the sector: model.md
   - Which controller when: controllers.md
+  - Your own plant: your-own-plant.md
   - The plant file: plant-file.md
   - The paper:
       - Sections and equations in the library: paper.md
