@@ -56,72 +56,101 @@ def metrics(trajectory: Trajectory, arm: FlexibleLinkArm) -> dict[str, Any]:
     }
 
 
-def findings(runs: Mapping[str, Mapping[str, Any]], arm: FlexibleLinkArm) -> list[dict[str, Any]]:
-    """The paper's qualitative claims (Sec. 8, Fig. 4–7), each checked against the run."""
+def _claim(text: str, agrees: bool, measured: str) -> dict[str, Any]:
+    return {"claim": text, "agrees": bool(agrees), "measured": measured}
+
+
+def _cost_findings(runs: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Fig. 4: the ordering of the costs, and which NMPC is closer to QIH-NMPC."""
     J = {k: v["J_final"] for k, v in runs.items()}
-    out: list[dict[str, Any]] = []
-
-    def claim(text: str, agrees: bool, measured: str) -> None:
-        out.append({"claim": text, "agrees": bool(agrees), "measured": measured})
-
     order = ["qih_nmpc", "robust_nmpc", "offline_nmpc", "linear"]
-    if all(k in J for k in order):
-        claim(
+    if not all(k in J for k in order):
+        return []
+    gap_robust = (J["robust_nmpc"] - J["qih_nmpc"]) / J["qih_nmpc"]
+    gap_offline = (J["offline_nmpc"] - J["qih_nmpc"]) / J["qih_nmpc"]
+    return [
+        _claim(
             "J(2.5): QIH-NMPC < robust NMPC < offline NMPC < linear law (Fig. 4)",
             J["qih_nmpc"] < J["robust_nmpc"] < J["offline_nmpc"] < J["linear"],
             ", ".join(f"{k} {J[k]:.4f}" for k in order),
-        )
-        gap_robust = (J["robust_nmpc"] - J["qih_nmpc"]) / J["qih_nmpc"]
-        gap_offline = (J["offline_nmpc"] - J["qih_nmpc"]) / J["qih_nmpc"]
-        claim(
+        ),
+        _claim(
             "robust NMPC's cost is closer to QIH-NMPC's than offline NMPC's is (Fig. 4)",
             gap_robust < gap_offline,
             f"above QIH-NMPC: robust {100 * gap_robust:.1f} %, offline {100 * gap_offline:.1f} %",
-        )
+        ),
+    ]
+
+
+def _motion_findings(runs: Mapping[str, Mapping[str, Any]], arm: FlexibleLinkArm) -> list[dict[str, Any]]:
+    """Fig. 5 and 7: settling, convergence and the inputs used."""
+    out = []
     if "linear" in runs:
         lin = runs["linear"]
-        claim(
-            "the linear law has not settled by 2.5 s (Fig. 5)",
-            not lin["settled"],
-            f"norm x(2.5) = {lin['final_state_norm']:.3g}, "
-            + ("not settled" if lin["settling_time_s"] is None else f"settled at {lin['settling_time_s']} s"),
+        out.append(
+            _claim(
+                "the linear law has not settled by 2.5 s (Fig. 5)",
+                not lin["settled"],
+                f"norm x(2.5) = {lin['final_state_norm']:.3g}, "
+                + ("not settled" if lin["settling_time_s"] is None else f"settled at {lin['settling_time_s']} s"),
+            )
         )
     if "offline_nmpc" in runs and "linear" in runs:
         off, lin = runs["offline_nmpc"], runs["linear"]
-        claim(
-            "offline NMPC converges faster than the linear law (Fig. 5)",
-            off["final_state_norm"] < lin["final_state_norm"],
-            f"norm x(2.5): offline {off['final_state_norm']:.3g}, linear {lin['final_state_norm']:.3g}",
+        out.append(
+            _claim(
+                "offline NMPC converges faster than the linear law (Fig. 5)",
+                off["final_state_norm"] < lin["final_state_norm"],
+                f"norm x(2.5): offline {off['final_state_norm']:.3g}, linear {lin['final_state_norm']:.3g}",
+            )
         )
-        claim(
-            "offline NMPC uses a more aggressive input than the linear law (Fig. 5)",
-            off["max_abs_u"] > lin["max_abs_u"],
-            f"max abs u: offline {off['max_abs_u']:.3f}, linear {lin['max_abs_u']:.3f}",
+        out.append(
+            _claim(
+                "offline NMPC uses a more aggressive input than the linear law (Fig. 5)",
+                off["max_abs_u"] > lin["max_abs_u"],
+                f"max abs u: offline {off['max_abs_u']:.3f}, linear {lin['max_abs_u']:.3f}",
+            )
         )
     if "qih_nmpc" in runs:
         q = runs["qih_nmpc"]
-        claim(
-            "QIH-NMPC uses the whole input range (Fig. 7)",
-            q["max_abs_u"] >= FULL_INPUT_FRACTION * arm.u_max,
-            f"max abs u = {q['max_abs_u']:.3f} of {arm.u_max}",
-        )
-    worst = {k: v["worst_constraint"] for k, v in runs.items()}
-    claim(
-        "all four controllers keep |u| <= 1.5 and the state constraints",
-        all(w is not None and w <= 1.0 + 1e-6 for w in worst.values()),
-        ", ".join(f"{k} {w:.3f}" for k, w in worst.items()),
-    )
-    if "robust_nmpc" in runs and "qih_nmpc" in runs:
-        r, q = runs["robust_nmpc"], runs["qih_nmpc"]
-        claim(
-            "the LMI-based robust NMPC needs less online computation than QIH-NMPC (Sec. 8, not measured "
-            "there): compute time per second of closed loop",
-            r["compute_load"] < q["compute_load"],
-            f"robust {1e3 * r['compute_load']:.1f} ms/s ({r['n_steps']} steps, median "
-            f"{r['compute_median_ms']:.2f} ms), QIH {1e3 * q['compute_load']:.1f} ms/s ({q['n_steps']} steps, "
-            f"median {q['compute_median_ms']:.2f} ms)",
+        out.append(
+            _claim(
+                "QIH-NMPC uses the whole input range (Fig. 7)",
+                q["max_abs_u"] >= FULL_INPUT_FRACTION * arm.u_max,
+                f"max abs u = {q['max_abs_u']:.3f} of {arm.u_max}",
+            )
         )
     return out
+
+
+def _effort_findings(runs: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The constraints kept by every controller, and the online computation."""
+    worst = {k: v["worst_constraint"] for k, v in runs.items()}
+    out = [
+        _claim(
+            "all four controllers keep |u| <= 1.5 and the state constraints",
+            all(w is not None and w <= 1.0 + 1e-6 for w in worst.values()),
+            ", ".join(f"{k} {w:.3f}" for k, w in worst.items()),
+        )
+    ]
+    if "robust_nmpc" in runs and "qih_nmpc" in runs:
+        r, q = runs["robust_nmpc"], runs["qih_nmpc"]
+        out.append(
+            _claim(
+                "the LMI-based robust NMPC needs less online computation than QIH-NMPC (Sec. 8, not measured "
+                "there): compute time per second of closed loop",
+                r["compute_load"] < q["compute_load"],
+                f"robust {1e3 * r['compute_load']:.1f} ms/s ({r['n_steps']} steps, median "
+                f"{r['compute_median_ms']:.2f} ms), QIH {1e3 * q['compute_load']:.1f} ms/s ({q['n_steps']} steps, "
+                f"median {q['compute_median_ms']:.2f} ms)",
+            )
+        )
+    return out
+
+
+def findings(runs: Mapping[str, Mapping[str, Any]], arm: FlexibleLinkArm) -> list[dict[str, Any]]:
+    """The paper's qualitative claims (Sec. 8, Fig. 4–7), each checked against the run."""
+    return _cost_findings(runs) + _motion_findings(runs, arm) + _effort_findings(runs)
 
 
 def markdown_table(runs: Mapping[str, Mapping[str, Any]], labels: Mapping[str, str]) -> str:
@@ -169,33 +198,40 @@ def write_report(summary: Mapping[str, Any], labels: Mapping[str, str], figures:
     for f in s["findings"]:
         mark = "agrees" if f["agrees"] else "DOES NOT agree"
         lines.append(f"- **{mark}**: {f['claim']} — measured: {f['measured']}")
-    if s.get("variants"):
-        lines += [
-            "",
-            "## Variants",
-            "",
-            s["variants_note"],
-            "",
-            markdown_table(s["variants"], {"offline_nmpc_major_axis": "Offline NMPC, major-axis points"}),
-        ]
-        var = s["variants"].get("offline_nmpc_major_axis")
-        rob = s["controllers"].get("robust_nmpc")
-        if var and rob:
-            below = var["J_final"] < rob["J_final"]
-            lines += [
-                "",
-                f"With the major-axis points J(T) = {var['J_final']:.4f}, "
-                + ("below" if below else "above")
-                + f" the robust NMPC's {rob['J_final']:.4f}: "
-                + (
-                    "the offline/robust ordering of Fig. 4 depends on the choice of the points x_j."
-                    if below
-                    else "the ordering of Fig. 4 does not depend on this choice here."
-                ),
-            ]
+    lines += _variant_lines(s)
     lines += ["", *_robustness_table(s["robustness"], labels)]
     lines += ["", s.get("robustness_note", ""), ""]
     return "\n".join(lines)
+
+
+def _variant_lines(s: Mapping[str, Any]) -> list[str]:
+    """The report's section on the offline table with the library's default points."""
+    if not s.get("variants"):
+        return []
+    lines = [
+        "",
+        "## Variants",
+        "",
+        s["variants_note"],
+        "",
+        markdown_table(s["variants"], {"offline_nmpc_major_axis": "Offline NMPC, major-axis points"}),
+    ]
+    var = s["variants"].get("offline_nmpc_major_axis")
+    rob = s["controllers"].get("robust_nmpc")
+    if var and rob:
+        below = var["J_final"] < rob["J_final"]
+        lines += [
+            "",
+            f"With the major-axis points J(T) = {var['J_final']:.4f}, "
+            + ("below" if below else "above")
+            + f" the robust NMPC's {rob['J_final']:.4f}: "
+            + (
+                "the offline/robust ordering of Fig. 4 depends on the choice of the points x_j."
+                if below
+                else "the ordering of Fig. 4 does not depend on this choice here."
+            ),
+        ]
+    return lines
 
 
 def _robustness_table(rob: Mapping[str, Mapping[str, Mapping[str, Any]]], labels: Mapping[str, str]) -> list[str]:

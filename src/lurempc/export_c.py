@@ -93,7 +93,13 @@ def c_sources(table: TableData, *, prefix: str = "lurempc", header_name: str | N
         f" * alpha_j from {_c(table.alpha[0])} (E_0) to {_c(table.alpha[-1])} (E_{N - 1}).\n"
         " * Do not edit: re-export from the verified table instead. */\n"
     )
-    header = f"""{banner}
+    return _header_text(table, P, M, banner), _source_text(table, P, M, banner, header_name)
+
+
+def _header_text(table: TableData, P: str, M: str, banner: str) -> str:
+    """The C header: sizes, and the declarations of ``<prefix>_index`` and ``<prefix>_control``."""
+    N, m, n = table.K.shape
+    return f"""{banner}
 #ifndef {M}_TABLE_H
 #define {M}_TABLE_H
 
@@ -111,7 +117,11 @@ int {P}_control(const double x[{M}_N_STATES], double u[{M}_N_INPUTS]);
 
 #endif /* {M}_TABLE_H */
 """
-    source = f"""{banner}
+
+
+def _source_text(table: TableData, P: str, M: str, banner: str, header_name: str) -> str:
+    """The C source: the table's data and the bisection look-up of Algorithm 2 (eq. 43)."""
+    return f"""{banner}
 #include "{header_name}"
 
 /* P_j, row-major: E_j = {{x : x' P_j x <= level_j}}. */
@@ -169,7 +179,6 @@ int {P}_control(const double x[{M}_N_STATES], double u[{M}_N_INPUTS])
     return j;
 }}
 """
-    return header, source
 
 
 def export_c(
