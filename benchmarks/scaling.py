@@ -65,16 +65,9 @@ class Plant:
 
 
 def mass_chain(N: int) -> Plant:
-    n, m, p = 2 * N, N, N - 1
-    stiff = 2.0 * np.eye(N) - np.eye(N, k=1) - np.eye(N, k=-1)
-    A = np.block([[np.zeros((N, N)), np.eye(N)], [-stiff, -0.1 * np.eye(N)]])
-    B = np.vstack([np.zeros((N, N)), np.eye(N)])
-    H, G = np.zeros((p, n)), np.zeros((n, p))
-    for j in range(p):
-        H[j, j], H[j, j + 1] = -1.0, 1.0
-        G[N + j, j], G[N + j + 1, j] = 1.0, -1.0
-    cons = lm.Constraints.box(n, m, x_max=[4.0] * N + [None] * N, u_max=1.0)
-    return Plant(f"chain n={n}", "chain", lm.LureSystem(A, B, G, H, beta=0.5), cons, 0.1 * np.eye(n), 0.1 * np.eye(m))
+    """``lurempc.examples.mass_chain(N)``: the chain of the module docstring."""
+    c = lm.examples.mass_chain(N)
+    return Plant(f"chain n={2 * N}", "chain", c.system, c.constraints, c.Q, c.R)
 
 
 def random_plant(n: int, seed: int) -> Plant:

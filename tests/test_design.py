@@ -307,20 +307,6 @@ def test_theorem1_bad_tau_and_theorem2_failures(arm, monkeypatch):
         lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, alpha_max=5.0)
 
 
-def _chain(N):
-    """N masses with unit springs, damping 0.1, a nonlinear spring in [0, 0.5 z] between neighbours."""
-    n, p = 2 * N, N - 1
-    stiff = 2.0 * np.eye(N) - np.eye(N, k=1) - np.eye(N, k=-1)
-    A = np.block([[np.zeros((N, N)), np.eye(N)], [-stiff, -0.1 * np.eye(N)]])
-    B = np.vstack([np.zeros((N, N)), np.eye(N)])
-    H, G = np.zeros((p, n)), np.zeros((n, p))
-    for j in range(p):
-        H[j, j], H[j, j + 1] = -1.0, 1.0
-        G[N + j, j], G[N + j + 1, j] = 1.0, -1.0
-    cons = lm.Constraints.box(n, N, x_max=[4.0] * N + [None] * N, u_max=1.0)
-    return lm.LureSystem(A, B, G, H, beta=0.5), cons, 0.1 * np.eye(n), 0.1 * np.eye(N)
-
-
 REFERENCE_RTOL = 1e-6  # the optimum of the conic data against the CVXPY reference: both solved to Clarabel's 1e-8
 
 
@@ -333,7 +319,8 @@ def test_the_conic_data_reach_the_optimum_of_the_reference_formulation(arm, plan
     if plant == "arm":
         s, c, Q, R = arm.system, arm.constraints, arm.Q, arm.R
     else:
-        s, c, Q, R = _chain(3)
+        chain = lm.examples.mass_chain(3)
+        s, c, Q, R = chain.system, chain.constraints, chain.Q, chain.R
     halves = {} if theorem == "Theorem 1" else {"Q_half": lmi.symmetric_sqrt(Q), "R_half": lmi.symmetric_sqrt(R)}
     if theorem == "Theorem 1":
         d = lm.design_linear_feedback(s, c, tau=2.68)
@@ -361,3 +348,11 @@ def test_algorithm1_steps_reach_the_optimum_of_the_reference_formulation(arm):
         lp.X_outer.value = table.alpha[j - 1] * np.linalg.inv(table.P[j - 1])
         sdp.solve(lp, what="reference")
         assert table.alpha[j] == pytest.approx(float(lp.alpha.value), rel=REFERENCE_RTOL)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "text"), [({"n_masses": 1}, "n_masses must be an integer >= 2"), ({"n_masses": 3, "beta": 0.0}, "beta")]
+)
+def test_the_mass_chain_checks_its_arguments(kwargs, text):
+    with pytest.raises(lm.ArgumentError, match=text):
+        lm.examples.mass_chain(**kwargs)
