@@ -103,6 +103,8 @@ class _no_warning:
         self._w.__exit__(*exc)
 
 
+# small certified ellipsoids are expected on these plants (the warning itself: tests/test_design_quality.py)
+@pytest.mark.filterwarnings("ignore::lurempc.DesignWarning")
 def test_scalar_plant_known_answer():
     """x' = x + u with G = 0: the largest invariant interval under |u| ≤ 1 is |x| < 1."""
     s = lm.LureSystem([[1.0]], [[1.0]], [[0.0]], [[1.0]], beta=1.0)
@@ -160,6 +162,8 @@ def _sector_members(system, P):
     }
 
 
+# small certified ellipsoids are expected on these plants (the warning itself: tests/test_design_quality.py)
+@pytest.mark.filterwarnings("ignore::lurempc.DesignWarning")
 @pytest.mark.filterwarnings("ignore:.*edge of the bracket:RuntimeWarning")
 @pytest.mark.parametrize("seed", range(8))
 @pytest.mark.parametrize("theorem", ["Theorem 1", "Theorem 2"])
@@ -265,6 +269,8 @@ MIN_RANDOM_DESIGNS = 6  # of 8 random plants (measured: 7 for each theorem; one 
 
 
 @pytest.mark.filterwarnings("ignore:.*edge of the bracket:RuntimeWarning")
+# small certified ellipsoids are expected on these plants (the warning itself: tests/test_design_quality.py)
+@pytest.mark.filterwarnings("ignore::lurempc.DesignWarning")
 def test_most_random_plants_get_a_design():
     """The skips above are rare: a regression that fails most designs is caught here."""
     returned = {1: 0, 2: 0}
@@ -282,6 +288,8 @@ def test_most_random_plants_get_a_design():
     assert min(returned.values()) >= MIN_RANDOM_DESIGNS, returned
 
 
+# small certified ellipsoids are expected on these plants (the warning itself: tests/test_design_quality.py)
+@pytest.mark.filterwarnings("ignore::lurempc.DesignWarning")
 def test_mixed_state_input_row_holds_along_the_law():
     """A row c_iᵀx + d_iᵀu ≤ 1 with both parts nonzero (the sign of d_iᵀY in (10) matters)."""
     s = lm.LureSystem([[0.0, 1.0], [-1.0, -0.1]], [[0.0], [1.0]], [[0.0], [-1.0]], [[1.0, 0.0]], beta=2.0)

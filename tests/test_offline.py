@@ -379,3 +379,32 @@ def test_leaving_the_table_is_detected_in_continuous_mode(arm, arm_terminal):
         simulate(
             arm.system, OfflineMPC(table), arm.x0, 5.0, nonlinearity=lambda z: -20.0 * z, constraints=arm.constraints
         )
+
+
+def _random_boxed_plant(seed):
+    """n = 8, m = 4, p = 2, A shifted to a spectral abscissa in [−0.5, 0.2], every state and input boxed."""
+    g = np.random.default_rng(seed)
+    n, m, p = 8, 4, 2
+    A0 = g.normal(size=(n, n)) / np.sqrt(n)
+    A = A0 - (np.linalg.eigvals(A0).real.max() - g.uniform(-0.5, 0.2)) * np.eye(n)
+    s = lm.LureSystem(A, g.normal(size=(n, m)), g.normal(size=(n, p)) / np.sqrt(n), g.normal(size=(p, n)) / np.sqrt(n),
+                      beta=g.uniform(0.5, 1.5, size=p))  # fmt: skip
+    c = lm.Constraints.box(n, m, x_max=g.uniform(1.0, 3.0, size=n), u_max=g.uniform(1.0, 2.0, size=m))
+    return s, c, 0.1 * np.eye(n), 0.1 * np.eye(m)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_table_of_fast_shrinking_ellipsoids_is_verified_entry_by_entry(seed):
+    """Points 0.7^j along E_0's major axis shrink the ellipsoids by five decades: each step is solved
+    where E_{j−1} is the unit ball, so the rows of the small E_j stay exact (in the original
+    coordinates such tables failed verification by 1e-5 on their rows)."""
+    s, c, Q, R = _random_boxed_plant(seed)
+    E0 = lm.design_terminal_region(s, c, Q, R, tau=2.68, alpha_max=5.0)
+    w, V = np.linalg.eigh(E0.X)
+    points = np.array([0.7**j * np.sqrt(w[-1]) * V[:, -1] for j in range(1, 15)])
+    table = lm.design_offline_table(s, c, Q, R, tau=2.68, alpha_max=5.0, n_ellipsoids=15, points=points)
+    assert table.alpha[-1] < 1e-4 * table.alpha[0]
+    for j in range(1, 15):  # nested: X_j ⪯ X_{j−1}, checked here apart from the design's own verification
+        X_prev = table.alpha[j - 1] * np.linalg.inv(table.P[j - 1])
+        X = table.alpha[j] * np.linalg.inv(table.P[j])
+        assert np.linalg.eigvalsh(X_prev - X).min() >= -1e-9 * np.linalg.norm(X_prev)

@@ -26,7 +26,7 @@ from .result import FeedbackDesign
 __all__ = [
     "max_volume_design", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
     "DEFAULT_TAU_BRACKET", "MAX_TAU_BRACKET", "ROW_SAFETY", "restore_rows", "initial_scaling", "Candidate",
-    "candidate", "best_of_two_solves", "one_or_two_solves", "solve_in", "checked_answer",
+    "candidate", "best_of_two_solves", "one_or_two_solves", "solve_in", "in_coordinates", "checked_answer",
     "answer_gain",
 ]  # fmt: skip
 
@@ -219,9 +219,7 @@ def solve_in(
     SolverError
         If it stops without a usable answer (its exception is chained).
     """
-    Ti = np.linalg.inv(T)
-    s = LureSystem(Ti @ system.A @ T, Ti @ system.B, Ti @ system.G, system.H @ T, system.beta)
-    c = Constraints(constraints.C @ T, constraints.D)
+    s, c, Ti = in_coordinates(system, constraints, T)
     scaled = None if halves is None else (T.T @ halves[0], halves[1])
     K_fixed = None if K is None else K @ T
     ans = checked_answer(
@@ -233,6 +231,19 @@ def solve_in(
     Xt, Yt, alpha, status = ans
     Kt = K_fixed if K_fixed is not None else answer_gain(Xt, Yt, what)
     return symmetric(T @ Xt @ T.T), Kt @ Ti, alpha, status
+
+
+def in_coordinates(
+    system: LureSystem, constraints: Constraints, T: FloatArray
+) -> tuple[LureSystem, Constraints, FloatArray]:
+    """The plant and rows in the coordinates x = T x̃ — (T⁻¹AT, T⁻¹B, T⁻¹G, HT) and c_iᵀT — and T⁻¹.
+
+    The rows must already hold the sector's range (:func:`~lurempc._problem.check_problem`):
+    the transformed plant carries no range of its own.
+    """
+    Ti = np.linalg.inv(T)
+    s = LureSystem(Ti @ system.A @ T, Ti @ system.B, Ti @ system.G, system.H @ T, system.beta)
+    return s, Constraints(constraints.C @ T, constraints.D), Ti
 
 
 def checked_answer(solve: Callable[[], ConicAnswer], what: str) -> tuple[FloatArray, FloatArray | None, float, str]:

@@ -46,7 +46,14 @@ from ..errors import ArgumentError, DimensionError, OutsideRegionError
 from ..lookup import LookupTable
 from ..system import LureSystem
 from ._conic_design import solve_nested
-from ._ellipsoid_design import answer_gain, check_alpha_max, check_design_problem, checked_answer, max_volume_design
+from ._ellipsoid_design import (
+    answer_gain,
+    check_alpha_max,
+    check_design_problem,
+    checked_answer,
+    in_coordinates,
+    max_volume_design,
+)
 from .result import FeedbackDesign
 
 __all__ = ["design_offline_table", "FIRST_POINT_FRACTION"]
@@ -206,6 +213,28 @@ def _check_points(points: ArrayLike | None, direction: ArrayLike | None, N: int,
     return user_points
 
 
+def _nested_step(
+    system: LureSystem,
+    rows: Constraints,
+    x: FloatArray,
+    X_outer: FloatArray,
+    tau: float,
+    halves: tuple[FloatArray, FloatArray],
+    solver_options: dict[str, Any] | None,
+    what: str,
+) -> tuple[FloatArray, FloatArray, float]:
+    """(X_j, K_j, α_j) of (33) at x with (42) under X_outer, solved in x = T x̃ with T T' = X_outer.
+
+    In these coordinates E_{j−1} is the unit ball, so X̃_j (between 0 and I) stays well
+    conditioned however small the nested ellipsoids become; X_j = T X̃ Tᵀ, K_j = K̃ T⁻¹.
+    """
+    T = np.linalg.cholesky(X_outer)
+    s, c, Ti = in_coordinates(system, rows, T)
+    step = partial(solve_nested, s, c, tau=tau, halves=(T.T @ halves[0], halves[1]), point=Ti @ x)
+    Xt, Yt, a, _ = checked_answer(partial(step, X_outer=np.eye(system.n), solver_options=solver_options), what)
+    return symmetric(T @ Xt @ T.T), answer_gain(Xt, Yt, what) @ Ti, a
+
+
 def _inner_entries(
     system: LureSystem,
     rows: Constraints,
@@ -228,9 +257,7 @@ def _inner_entries(
                 f"E_{j - 1} (x_jᵀX_{j - 1}⁻¹x_j = {s:.6g} >= 1); choose points closer to the origin"
             )
         what = f"Algorithm 1, j={j} (problem 33 with nesting 42, x_j={np.round(xj, 6).tolist()})"
-        step = partial(solve_nested, system, rows, tau=tau, halves=(Qh, Rh), point=xj, X_outer=X_prev)
-        Xj, Yj, a, _ = checked_answer(partial(step, solver_options=solver_options), what)
-        K = answer_gain(Xj, Yj, what)
+        Xj, K, a = _nested_step(system, rows, xj, X_prev, tau, (Qh, Rh), solver_options, what)
         P = symmetric(a * np.linalg.inv(Xj))
         X = shape_matrix(P, a)
         certify(system, rows, X, K, a, tau, Q_half=Qh, R_half=Rh, point=xj, X_outer=X_prev).require(what)
