@@ -153,8 +153,13 @@ def plain_step(pl: Plant, tau: float, x: np.ndarray, X_outer: np.ndarray | None 
 
 # -- the cases ----------------------------------------------------------------------------
 def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
+    """(wall time, value); a method that fails (a solver error, a failed verification) gives NaN."""
     t0 = time.perf_counter()
-    out = fn()
+    try:
+        out = fn()
+    except (cp.error.SolverError, lm.LurempcError) as exc:
+        print(f"   failed: {type(exc).__name__}: {str(exc)[:120]}")
+        out = np.nan
     return time.perf_counter() - t0, out
 
 
@@ -251,6 +256,16 @@ def measure(cases: dict[str, Callable[[], float]], rounds: int, before: Callable
     return {k: (float(np.median(t)), values[k]) for k, t in times.items()}
 
 
+def _time_cell(result: tuple[float, float]) -> str:
+    return f"{result[0]:.3g}" if np.isfinite(result[1]) else f"failed ({result[0]:.3g})"
+
+
+def _cells(plain: tuple[float, float], lib: tuple[float, float]) -> str:
+    """The plain script's time and its ratio to the library's (— where either failed)."""
+    ratio = f"{plain[0] / lib[0]:.1f}" if np.isfinite(plain[1]) and np.isfinite(lib[1]) else "—"
+    return f"{_time_cell(plain)} | {ratio}"
+
+
 def report(title: str, rows: list[tuple[str, int, dict]]) -> list[tuple[int, float, float]]:
     print(f"\n### {title}\n")
     print("| plant | n | library (s) | plain stacked (s) | × vs stacked | plain per row (s) | × vs per row | Δ |")
@@ -259,10 +274,12 @@ def report(title: str, rows: list[tuple[str, int, dict]]) -> list[tuple[int, flo
     for name, n, res in rows:
         lib, (ts, vs) = res["library"], res["stacked"]
         pr = res.get("per row")
-        delta = (lib[1] - vs) / max(abs(vs), 1e-300) if np.isfinite(vs) else np.nan
-        per = f"{pr[0]:.3g} | {pr[0] / lib[0]:.1f}" if pr else " | "
-        print(f"| {name} | {n} | {lib[0]:.3g} | {ts:.3g} | {ts / lib[0]:.1f} | {per} | {delta:+.1e} |")
-        points.append((n, lib[0], ts))
+        ok = np.isfinite(lib[1]) and np.isfinite(vs)
+        delta = f"{(lib[1] - vs) / max(abs(vs), 1e-300):+.1e}" if ok else "—"
+        per = _cells(pr, lib) if pr else " | "
+        print(f"| {name} | {n} | {_time_cell(lib)} | {_cells((ts, vs), lib)} | {per} | {delta} |")
+        if ok and name.startswith("chain"):  # the growth exponents are fitted on the chain
+            points.append((n, lib[0], ts))
     return points
 
 
@@ -326,8 +343,7 @@ def main() -> None:
             )
     curves = {}
     for title, rows in results.items():
-        pts = report(title, rows)
-        chain = [p for p, (name, *_) in zip(pts, rows, strict=True) if name.startswith("chain")]
+        chain = report(title, rows)
         print(f"\ngrowth exponent on the chain (n ≥ 8): library {exponent(chain, 1):.2f}, "
               f"plain stacked {exponent(chain, 2):.2f}")  # fmt: skip
         if title.startswith("Theorem"):

@@ -74,6 +74,10 @@ ALPHA_FLOOR_MIN = 1e3 * SOLVE_MARGIN
 """Lowest default freeze level: there the margins ε = SOLVE_MARGIN perturb the solution
 by about ε/α ≤ 1e-3 relatively; below it K_k is set by the margins, not by (33)."""
 
+FIRST_RESCALE_BELOW = 1e-2
+"""A first solution with α below this that fails verification is solved again with σ = α
+(the states near the origin, where X and α shrink like |x|²)."""
+
 SOLVERS = ("auto", "ipm", "clarabel")
 """``solver=`` values: the compiled IPM where a C compiler exists (else Clarabel), the IPM
 (an error without a compiler), Clarabel only."""
@@ -393,17 +397,16 @@ class RobustMPC:
 
     # -- the first problem of a run ---------------------------------------------------
     def _first(self, xk: FloatArray, t0: float) -> ControlLaw:
+        sol = self._first_solve(xk, 1.0)
         try:
-            sol = self._clarabel.solve(xk, scale=1.0)
-        except BaseException as exc:
-            if not _is_solver_fault(exc):
+            cand = self._first_certificate(sol, xk)
+        except VerificationError:
+            # Near the origin α and X shrink like |x|², and the solver's absolute accuracy becomes
+            # a large relative error: solve again in the scale of the answer, σ = α (as later steps do).
+            if sol.alpha is None or not np.isfinite(sol.alpha) or not 0.0 < sol.alpha < FIRST_RESCALE_BELOW:
                 raise
-            raise SolverError(
-                f"RobustMPC: Clarabel failed on the first problem at x = {np.array2string(xk, precision=4)} "
-                f"({type(exc).__name__}: {exc}) and there is no previous solution to keep.",
-                status="solver_error",
-            ) from exc
-        cand = self._first_certificate(sol, xk)
+            sol = self._first_solve(xk, float(sol.alpha))
+            cand = self._first_certificate(sol, xk)
         T = np.asarray(np.linalg.cholesky(cand.X / cand.alpha), dtype=float)  # cand.X is verified ≻ 0
         self._clarabel.set_preconditioner(T)
         if self.deadline is not None:
@@ -415,6 +418,18 @@ class RobustMPC:
                 self._calibrate(xk, cand)
         step = _Step(cand, sol.status, True, "clarabel", sol.iterations, sol.solver_time)
         return self._issue(xk, t0, step, "sdp")
+
+    def _first_solve(self, xk: FloatArray, scale: float) -> ConicSolution:
+        try:
+            return self._clarabel.solve(xk, scale=scale)
+        except BaseException as exc:
+            if not _is_solver_fault(exc):
+                raise
+            raise SolverError(
+                f"RobustMPC: Clarabel failed on the first problem at x = {np.array2string(xk, precision=4)} "
+                f"({type(exc).__name__}: {exc}) and there is no previous solution to keep.",
+                status="solver_error",
+            ) from exc
 
     def _first_certificate(self, sol: ConicSolution, xk: FloatArray) -> Applied:
         """The verified first solution, or the error that says why there is none."""
