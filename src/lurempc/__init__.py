@@ -10,6 +10,7 @@ closed loop with :func:`simulate` on a plant with any γ of the sector.
 
 from . import examples, nonlinearities
 from ._version import __version__
+from .campaign import CampaignPlant, CampaignResult, campaign, read_campaign, replay
 from .certify import Certificate
 from .constraints import Constraints
 from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, RobustMPC
@@ -85,6 +86,11 @@ def __getattr__(name: str) -> object:
 
 
 __all__ = [
+    "campaign",
+    "read_campaign",
+    "replay",
+    "CampaignPlant",
+    "CampaignResult",
     "ArgumentError",
     "ArgumentTypeError",
     "Certificate",

@@ -11,11 +11,11 @@ import sys
 from collections.abc import Sequence
 
 from .._version import __version__
-from . import _reproduce
+from . import _campaign, _reproduce
 
 __all__ = ["main", "build_parser"]
 
-SUBCOMMANDS = (_reproduce,)
+SUBCOMMANDS = (_reproduce, _campaign)
 """The modules that register a subcommand, in the order of ``lurempc --help``."""
 
 

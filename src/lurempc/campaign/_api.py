@@ -1,0 +1,454 @@
+"""``lurempc.campaign``: many closed loops on Dask, results in Parquet, a report (internal module).
+
+See :func:`campaign` and ``docs/campaigns.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._files import OutputFolder
+from .._logging import LOGGER
+from .._validation import as_bool, as_float_array, as_integer, nonnegative_scalar, positive_scalar
+from ..errors import ArgumentError, FileFormatError
+from ..trajectory import Trajectory
+from ._dask import cluster_client, default_workers, run_tasks
+from ._designs import CampaignDesigns, compute_designs, document_key
+from ._figures import cost_figure, worst_constraint_figure, worst_runs_figure
+from ._markdown import report_markdown
+from ._members import valid_families
+from ._plant import CampaignPlant, check_plant_values, load_campaign_plant
+from ._progress import RunProgress
+from ._runner import RUNNERS, Certificate, Context, measure, simulate_run
+from ._spec import MAX_JITTER, STARTS, CampaignSpec, batch_ranges, check_runs, run_specs
+from ._store import (
+    finished_batches,
+    load_designs,
+    open_campaign_folder,
+    read_campaign,
+    read_spec_document,
+    save_designs,
+    write_part,
+)
+from ._summary import summarize, worst_runs
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = ["campaign", "replay", "CampaignResult", "Replay", "DEFAULT_BATCH_SIZE", "GRID_POINTS", "FIGURE_FILES"]
+
+DEFAULT_BATCH_SIZE = 20
+"""Runs per task: tens of runs, so that the scheduler's overhead (ms per task) stays small."""
+
+GRID_POINTS = 250
+"""Default fine grid: the integrator's step is at most t_final / GRID_POINTS (0.01 s on the arm)."""
+
+FIGURE_FILES = {
+    "worst_constraint": "campaign_worst_constraint",
+    "cost": "campaign_cost",
+    "worst_runs": "campaign_worst_runs",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Replay:
+    """A run recomputed from its record: the new record, the trajectory and the certificates of its steps."""
+
+    record: dict[str, Any]
+    trajectory: Trajectory
+    certificates: list[Certificate]
+    compute_times: list[float]
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignResult:
+    """A finished campaign.
+
+    Attributes
+    ----------
+    folder : Path
+    spec : CampaignSpec
+    records : pandas.DataFrame
+        One row per run (see docs/campaigns.md for the columns), sorted by run number.
+    summary : dict
+        The content of ``summary.json``.
+    files : dict of str to Path
+        The report's files (``summary``, ``report`` and the figures), if written.
+    runs_computed : int
+        Runs computed by this call (fewer than the total when resuming).
+    """
+
+    folder: Path
+    spec: CampaignSpec
+    records: pd.DataFrame
+    summary: dict[str, Any]
+    files: dict[str, Path] = field(default_factory=dict)
+    runs_computed: int = 0
+
+    def replay(self, record: Any) -> Replay:
+        """:func:`replay` of a record (a row of :attr:`records`, its dict, or a run number)."""
+        if isinstance(record, int | np.integer) and not isinstance(record, bool):
+            record = self.records.loc[self.records["run"] == int(record)].iloc[0]
+        return replay(record, self.folder)
+
+
+def _families(plant: CampaignPlant, families: Sequence[str] | None) -> tuple[str, ...]:
+    valid = valid_families(plant.system)
+    if families is None:
+        return valid
+    out = tuple(families)
+    bad = [f for f in out if f not in valid]
+    if bad or not out or len(set(out)) != len(out):
+        raise ArgumentError(
+            f"families must be distinct members of {valid} (the families in this plant's sector), got {list(out)}"
+        )
+    return out
+
+
+def _vectors(name: str, value: Any, n: int) -> tuple[tuple[float, ...], ...]:
+    if value is None:
+        return ()
+    arr = as_float_array(name, value)
+    arr = arr.reshape(1, -1) if arr.ndim == 1 else arr
+    if arr.ndim != 2 or arr.shape[1] != n:
+        raise ArgumentError(f"{name} must be a list of vectors of length n={n}, got shape {np.shape(value)}")
+    if name == "directions" and np.any(np.all(arr == 0.0, axis=1)):
+        raise ArgumentError("directions must be nonzero vectors")
+    return tuple(tuple(float(v) for v in row) for row in arr)
+
+
+def _starts(starts: Sequence[str] | None, directions: tuple, points: tuple) -> tuple[str, ...]:
+    out = (
+        tuple(starts) if starts is not None else ("uniform", "boundary", "directions", *(("points",) if points else ()))
+    )
+    bad = [s for s in out if s not in STARTS]
+    if bad or not out or len(set(out)) != len(out):
+        raise ArgumentError(f"starts must be distinct members of {STARTS}, got {list(out)}")
+    if "points" in out and not points:
+        raise ArgumentError("starts has 'points' but no points= were given")
+    if "directions" in out and not directions:
+        raise ArgumentError("starts has 'directions' but there is no direction (give directions=; x0 is zero)")
+    return out
+
+
+def build_spec(plant: CampaignPlant, options: Mapping[str, Any]) -> CampaignSpec:
+    """The campaign's settings from the arguments of :func:`campaign`, each checked."""
+    n = plant.system.n
+    t_final = plant.t_final if options["t_final"] is None else positive_scalar("t_final", options["t_final"])
+    max_step = (
+        t_final / GRID_POINTS if options["max_step"] is None else positive_scalar("max_step", options["max_step"])
+    )
+    directions = _vectors("directions", options["directions"], n)
+    if options["directions"] is None and np.any(plant.x0 != 0.0):
+        directions = (tuple(float(v) for v in plant.x0),)
+    points = _vectors("points", options["points"], n)
+    jitter = nonnegative_scalar("jitter", options["jitter"])
+    if jitter >= MAX_JITTER:
+        raise ArgumentError(f"jitter must be < {MAX_JITTER} (a fraction of the sampling period), got {jitter}")
+    if options["engine"] not in RUNNERS:
+        raise ArgumentError(f"engine must be one of {sorted(RUNNERS)}, got {options['engine']!r}")
+    return CampaignSpec(
+        plant=json.loads(json.dumps(plant.document(), allow_nan=False)),
+        runs=check_runs(options["runs"], tuple(options["controllers"])),
+        families=_families(plant, options["families"]),
+        starts=_starts(options["starts"], directions, points),
+        directions=directions,
+        points=points,
+        seed=as_integer("seed", options["seed"], 0, 2**63 - 1),
+        t_final=t_final,
+        max_step=max_step,
+        rtol=positive_scalar("rtol", options["rtol"]),
+        atol=positive_scalar("atol", options["atol"]),
+        jitter=jitter,
+        batch_size=as_integer("batch_size", options["batch_size"], 1, 100_000),
+        engine=options["engine"],
+    )
+
+
+def campaign(
+    plant: Any = "arm",
+    *,
+    out: str | Path,
+    controllers: Sequence[str] = ("linear", "offline", "robust"),
+    runs: int | Mapping[str, int] = 100,
+    seed: int = 0,
+    families: Sequence[str] | None = None,
+    starts: Sequence[str] | None = None,
+    directions: Any = None,
+    points: Any = None,
+    t_final: float | None = None,
+    max_step: float | None = None,
+    jitter: float = 0.0,
+    batch_size: int = DEFAULT_BATCH_SIZE,
+    rtol: float = 1e-8,
+    atol: float = 1e-10,
+    engine: str = "simulate",
+    client: Any = None,
+    scheduler_address: str | None = None,
+    workers: int | None = None,
+    resume: bool = False,
+    force: bool = False,
+    report: bool = True,
+    figure_format: str = "png",
+    progress: bool = False,
+    on_batch: Callable[[int, int, int], None] | None = None,
+    command: str | None = None,
+) -> CampaignResult:
+    r"""Run closed loops over controllers × initial states × true nonlinearities on Dask.
+
+    Every run simulates one controller from one initial state in its certified ellipsoid
+    against one member of the sector (eq. 1c) and records the worst constraint value, the
+    exit from the certified ellipsoid, the increase of the certificate's Lyapunov value
+    xᵀPx/α between grid points, ‖x(T)‖, J(T) (eq. 51), fallbacks, uncertified steps, any
+    exception, the compute time per step and everything needed to :func:`replay` it.
+    Batches of runs are Dask tasks; each finished batch is written at once to
+    ``out/part-NNNNN.parquet``, so an interrupted campaign resumes (``resume=True``) with
+    only the missing runs, and ends with the same records as an uninterrupted one.
+
+    Parameters
+    ----------
+    plant : str, path, FlexibleLinkArm or CampaignPlant
+        ``"arm"`` (the robot arm of Sec. 8, default), a plant file, or a plant.
+    out : str or Path
+        Output folder (new, empty, or a campaign folder to resume).
+    controllers : sequence of {"linear", "offline", "robust", "qih"}
+        Theorem 1's law, offline NMPC (Algorithms 1–2), robust NMPC (Theorem 3), and the
+        QIH-NMPC with the plant's nominal model (the non-robust baseline).
+    runs : int or mapping
+        Runs per controller, or ``{"linear": 5000, "robust": 2000, ...}``.
+    seed : int
+        Run i draws its nonlinearity, initial state and jitter from
+        ``numpy.random.default_rng([seed, i, k])`` (the same draws for every controller).
+    families : sequence of str, optional
+        True nonlinearities (:data:`~lurempc.campaign.FAMILIES`); default all in the sector.
+    starts : sequence of {"uniform", "boundary", "directions", "points"}, optional
+        Default uniform, boundary, directions (and points when given).
+    directions : array_like, shape (k, n), optional
+        Rays of the ``directions`` starts (default the plant's x0).
+    points : array_like, shape (k, n), optional
+        Initial states used as given by the ``points`` starts (they may lie outside the
+        ellipsoid: such runs record the controller's refusal).
+    t_final, max_step : float, optional
+        Length of each run (default the plant's) and the fine grid (default t_final/250).
+    jitter : float
+        Sampling-time jitter of the robust NMPC as a fraction of its period (< 0.5).
+    batch_size : int
+        Runs per task and per Parquet part (default 20).
+    rtol, atol : float
+        Integrator tolerances.
+    engine : str
+        The simulator of each run (``"simulate"``).
+    client : distributed.Client, optional
+        Run on this client's cluster (it is not closed).
+    scheduler_address : str, optional
+        Connect to this scheduler (e.g. ``"tcp://host:8786"``); else an embedded
+        ``LocalCluster`` of ``workers`` single-threaded processes (default one per core).
+    workers : int, optional
+    resume : bool
+        Complete the campaign in ``out`` (refused if it was made with other settings).
+    force : bool
+        Write into a folder that holds other files (none is replaced).
+    report : bool
+        Write ``summary.json``, ``report.md`` and the figures at the end.
+    figure_format : {"png", "svg", "pdf"}
+    progress : bool
+        Draw a progress bar with the runs per second on standard error.
+    on_batch : callable, optional
+        ``on_batch(batch, runs_done, runs_total)`` after each part is written; an
+        exception raised there stops the campaign (the parts written stay).
+    command : str, optional
+        The command line to quote in the report.
+
+    Returns
+    -------
+    CampaignResult
+
+    Raises
+    ------
+    OutputError
+        If the folder is refused, holds a campaign and ``resume`` is False, or holds one
+        made with other settings.
+    ArgumentError
+        For invalid arguments (the message names the argument).
+    """
+    p = load_campaign_plant(plant)
+    check_plant_values(p)
+    options = {
+        "controllers": controllers, "runs": runs, "seed": seed, "families": families, "starts": starts,
+        "directions": directions, "points": points, "t_final": t_final, "max_step": max_step, "jitter": jitter,
+        "batch_size": batch_size, "rtol": rtol, "atol": atol, "engine": engine,
+    }  # fmt: skip
+    spec = build_spec(p, options)
+    resume_, force_, report_, progress_ = (
+        as_bool(k, v) for k, v in (("resume", resume), ("force", force), ("report", report), ("progress", progress))
+    )
+    if figure_format not in ("png", "svg", "pdf"):
+        raise ArgumentError(f"figure_format must be 'png', 'svg' or 'pdf', got {figure_format!r}")
+    if sum(v is not None for v in (client, scheduler_address, workers)) > 1:
+        raise ArgumentError("give at most one of client=, scheduler_address= and workers=")
+    n_workers = None if workers is None else as_integer("workers", workers, 1, 4096)
+    folder, existing = open_campaign_folder(Path(out), spec, resume=resume_, force=force_)
+    designs = _designs(folder, p, spec, existing)
+    done = finished_batches(folder, spec) if existing else set()
+    pending = [(b, r) for b, r in batch_ranges(spec) if b not in done]
+    LOGGER.info("campaign: %d of %d batches to compute (%d runs in all)", len(pending), spec.n_batches, spec.total)
+    t0 = time.perf_counter()
+    computed, workers_used = _execute(
+        folder,
+        spec,
+        p,
+        designs,
+        pending,
+        progress_,
+        on_batch,
+        dict(client=client, scheduler_address=scheduler_address, workers=n_workers),
+    )
+    elapsed = time.perf_counter() - t0
+    frame = read_campaign(folder.path)
+    timing = {
+        "runs_computed": computed,
+        "wall_time_s": elapsed,
+        "runs_per_second": computed / elapsed if computed and elapsed > 0 else None,
+        "workers": workers_used,
+        "run_seconds_total": float(frame["wall_time_s"].sum()),
+    }
+    summary = summarize(frame, spec, timing)
+    files = _write_report(folder, frame, spec, p, designs, summary, figure_format, command) if report_ else {}
+    return CampaignResult(folder.path, spec, frame, summary, files, computed)
+
+
+def _designs(folder: OutputFolder, plant: CampaignPlant, spec: CampaignSpec, existing: bool) -> CampaignDesigns:
+    """The stored designs of a resumed campaign, else (or where missing) new ones, saved in the folder."""
+    stored = load_designs(folder.path, plant) if existing else CampaignDesigns()
+    needed = {
+        "linear": "linear" in spec.controllers,
+        "table": "offline" in spec.controllers,
+        "terminal": "robust" in spec.controllers or "qih" in spec.controllers,
+    }
+    if all(d is not None or not needed[k] for k, d in stored.items()):
+        return stored
+    LOGGER.info("campaign: computing the designs (Theorems 1, 2, Algorithm 1)")
+    designs = compute_designs(plant, spec.controllers)
+    save_designs(folder, designs)
+    return designs
+
+
+def _execute(
+    folder: OutputFolder,
+    spec: CampaignSpec,
+    plant: CampaignPlant,
+    designs: CampaignDesigns,
+    pending: list[tuple[int, range]],
+    progress: bool,
+    on_batch: Callable[[int, int, int], None] | None,
+    cluster: dict[str, Any],
+) -> tuple[int, int]:
+    """Compute the pending batches; (runs computed, workers of the cluster)."""
+    if not pending:
+        return 0, 0
+    payload_doc = {"plant": spec.plant, "designs": designs.documents()}
+    payload = {"key": document_key(payload_doc), **payload_doc}
+    batches = [(b, run_specs(spec, plant, designs, r)) for b, r in pending]
+    todo = sum(len(r) for _, r in pending)
+    done_before = spec.total - todo
+    computed = 0
+    with cluster_client(**cluster) as client, RunProgress(todo, enabled=progress) as bar:
+        n_workers = len(client.scheduler_info().get("workers", {})) or (cluster["workers"] or default_workers())
+
+        def on_result(b: int, records: list[dict[str, Any]]) -> None:
+            nonlocal computed
+            write_part(folder, b, records, plant.system.n)
+            computed += len(records)
+            bar.advance(len(records))
+            LOGGER.info(
+                "campaign: batch %d written (%d/%d runs, %.2f runs/s)", b, done_before + computed, spec.total, bar.rate
+            )
+            if on_batch is not None:
+                on_batch(b, done_before + computed, spec.total)
+
+        try:
+            run_tasks(client, payload, batches, on_result)
+        except BaseException:
+            LOGGER.warning(
+                "campaign: stopped with %d of %d runs written to %s; run it again with resume to complete it",
+                done_before + computed,
+                spec.total,
+                folder.path,
+            )
+            raise
+    return computed, n_workers
+
+
+def _write_report(
+    folder: OutputFolder,
+    frame: pd.DataFrame,
+    spec: CampaignSpec,
+    plant: CampaignPlant,
+    designs: CampaignDesigns,
+    summary: dict[str, Any],
+    fmt: str,
+    command: str | None,
+) -> dict[str, Path]:
+    """summary.json, report.md and the figures (the five worst runs replayed on this machine)."""
+    ctx = Context(plant, designs)
+    replays: list[tuple[dict[str, Any], Trajectory, list[Certificate]]] = []
+    for row in worst_runs(frame).to_dict("records"):
+        run_spec = json.loads(row["spec"])
+        output = simulate_run(run_spec, ctx)
+        replays.append(
+            ({**{str(k): v for k, v in row.items()}, "spec_obj": run_spec}, output.trajectory, output.certificates)
+        )
+    figures = {
+        "worst_constraint": worst_constraint_figure(frame, spec.controllers, fmt),
+        "cost": cost_figure(frame, spec.controllers, fmt),
+        "worst_runs": worst_runs_figure(replays, plant.constraints, fmt),
+    }
+    files = {k: folder.write_bytes(f"{FIGURE_FILES[k]}.{fmt}", data) for k, data in figures.items()}
+    files["summary"] = folder.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    names = {k: p.name for k, p in files.items()}
+    files["report"] = folder.write_text("report.md", report_markdown(summary, names, command))
+    return files
+
+
+def replay(record: Any, folder: str | Path) -> Replay:
+    """Recompute one run of a campaign from its record, with :func:`~lurempc.simulate`.
+
+    Parameters
+    ----------
+    record : mapping or pandas.Series
+        A row of :func:`read_campaign` (it carries the run's ``spec``: controller, seed,
+        x0, nonlinearity and its parameters, sampling instants, tolerances).
+    folder : str or Path
+        The campaign's folder (its plant and designs, verified again on loading).
+
+    Returns
+    -------
+    Replay
+        The recomputed record (equal to the stored one up to the timing columns), the
+        trajectory, and the certificate in force at each step.
+
+    Raises
+    ------
+    FileFormatError
+        If the record has no ``spec`` or the folder no campaign.
+    Exception
+        Whatever the run raised when it failed (a failed run fails again, with its traceback).
+    """
+    text = record.get("spec") if hasattr(record, "get") else None
+    if not isinstance(text, str) or not text:
+        raise FileFormatError("the record has no 'spec' column: pass a row of lurempc.campaign.read_campaign")
+    spec = json.loads(text)
+    path = Path(folder)
+    plant = CampaignPlant.from_document(read_spec_document(path)["plant"], source=str(path))
+    ctx = Context(plant, load_designs(path, plant))
+    output = simulate_run(spec, ctx)
+    return Replay(
+        measure(spec, output, plant.constraints), output.trajectory, output.certificates, output.compute_times
+    )

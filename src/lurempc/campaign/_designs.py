@@ -1,0 +1,110 @@
+"""The certificates of a campaign, computed once and shipped to every worker as documents (internal).
+
+The designs are computed on the client (:func:`compute_designs`), verified there, stored
+in the campaign's folder, and sent to the workers once as their JSON documents (no
+pickled objects): each worker rebuilds them with ``from_dict``, which verifies them again
+(:mod:`lurempc.certify`) before any run uses them, and keeps them for later tasks.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from ..design.linear import design_linear_feedback
+from ..design.offline import design_offline_table
+from ..design.result import FeedbackDesign
+from ..design.terminal import design_terminal_region
+from ..ellipsoid import Ellipsoid
+from ..lookup import LookupTable
+from ._plant import CampaignPlant
+
+__all__ = ["CampaignDesigns", "compute_designs", "DESIGN_FILES", "document_key"]
+
+DESIGN_FILES = {"linear": "design-linear.json", "table": "design-offline.json", "terminal": "design-terminal.json"}
+"""The files of the designs in a campaign's folder."""
+
+
+@dataclass(frozen=True, eq=False)
+class CampaignDesigns:
+    """The verified certificates the campaign's controllers need.
+
+    Attributes
+    ----------
+    linear : FeedbackDesign or None
+        Theorem 1 (the linear law), if ``linear`` runs.
+    table : LookupTable or None
+        Algorithm 1 (the offline NMPC), if ``offline`` runs.
+    terminal : FeedbackDesign or None
+        Theorem 2 (the QIH-NMPC's terminal region; its ellipsoid is where the online
+        schemes start), if ``robust`` or ``qih`` runs.
+    """
+
+    linear: FeedbackDesign | None = None
+    table: LookupTable | None = None
+    terminal: FeedbackDesign | None = None
+
+    def documents(self) -> dict[str, Any]:
+        """{"linear": doc or None, "table": ..., "terminal": ...}: the version-1 JSON documents."""
+        return {k: None if v is None else v.to_dict() for k, v in self.items()}
+
+    def items(self) -> list[tuple[str, FeedbackDesign | LookupTable | None]]:
+        return [("linear", self.linear), ("table", self.table), ("terminal", self.terminal)]
+
+    @classmethod
+    def from_documents(cls, doc: dict[str, Any], *, source: str = "the campaign") -> CampaignDesigns:
+        """Rebuild (and verify again) the designs of :meth:`documents`."""
+        linear, table, terminal = doc.get("linear"), doc.get("table"), doc.get("terminal")
+        return cls(
+            linear=None if linear is None else FeedbackDesign.from_dict(linear, source=f"{source}: linear design"),
+            table=None if table is None else LookupTable.from_dict(table, source=f"{source}: offline table"),
+            terminal=None
+            if terminal is None
+            else FeedbackDesign.from_dict(terminal, source=f"{source}: terminal region"),
+        )
+
+    def start_ellipsoid(self, controller: str) -> Ellipsoid:
+        """The certified ellipsoid a controller's runs start from.
+
+        ``linear``: Theorem 1's E. ``offline``: the table's E_0. ``robust`` and ``qih``:
+        Theorem 2's ellipsoid (α ≤ α_max), from every point of which (33) is feasible.
+        """
+        if controller == "linear" and self.linear is not None:
+            return self.linear.ellipsoid
+        if controller == "offline" and self.table is not None:
+            return self.table.ellipsoid(0)
+        if controller in ("robust", "qih") and self.terminal is not None:
+            return self.terminal.ellipsoid
+        raise KeyError(f"no design for the controller {controller!r}")
+
+
+def compute_designs(plant: CampaignPlant, controllers: Sequence[str], *, progress: bool = False) -> CampaignDesigns:
+    """Theorem 1, Algorithm 1 and Theorem 2 for the controllers that need them (each verified)."""
+    s, c, cfg = plant.system, plant.constraints, plant.settings
+    linear = design_linear_feedback(s, c, tau=cfg.tau) if "linear" in controllers else None
+    table = None
+    if "offline" in controllers:
+        table = design_offline_table(
+            s,
+            c,
+            plant.Q,
+            plant.R,
+            tau=cfg.tau,
+            n_ellipsoids=cfg.n_ellipsoids,
+            direction=plant.x0 if any(plant.x0 != 0.0) else None,
+            alpha_max=cfg.alpha_max,
+            progress=progress,
+        )
+    terminal = None
+    if "robust" in controllers or "qih" in controllers:
+        terminal = design_terminal_region(s, c, plant.Q, plant.R, tau=cfg.tau, alpha_max=cfg.alpha_max)
+    return CampaignDesigns(linear=linear, table=table, terminal=terminal)
+
+
+def document_key(doc: Any) -> str:
+    """A content hash of a JSON-ready document (the key of the workers' caches)."""
+    text = json.dumps(doc, sort_keys=True, allow_nan=False, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()

@@ -1,0 +1,103 @@
+"""The Markdown report of a campaign (``report.md``) from its summary (internal)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from ._figures import FAMILY_LABELS
+
+__all__ = ["report_markdown"]
+
+
+def _fmt(v: Any, spec: str = ".4f") -> str:
+    return "–" if v is None else format(v, spec)
+
+
+def _row(name: str, s: Mapping[str, Any]) -> str:
+    worst = s["worst_constraint"]
+    w = "–" if worst is None else f"{worst['value']:.4f} (run {worst['run']}, row {worst['row']})"
+    J = s["J_final"]
+    return (
+        f"| {name} | {s['runs']} | {s['violations']} | {s['exits']} | {s['lyapunov_increases']} | {w} | "
+        f"{_fmt(J['median'])} | {_fmt(J['p95'])} | {_fmt(J['max'])} | {s['fallbacks']} | "
+        f"{s['uncertified_steps']} | {s['errors'] + s['nan']} |"
+    )
+
+
+HEADER = (
+    "| {what} | runs | violations | exits | Lyapunov increases | worst constraint | J median | J p95 | J max "
+    "| fallbacks | uncertified steps | errors |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], command: str | None = None) -> str:
+    """The report: what ran, the verdict for the certified schemes, one table per controller, the figures."""
+    camp, tol = summary["campaign"], summary["tolerances"]
+    lines = [
+        f"# Robustness campaign on the plant `{camp['plant']}`",
+        "",
+        f"{camp['total_runs']} closed loops of {camp['t_final']:g} s (seed {camp['seed']}, engine "
+        f"`{camp['engine']}`, constraints evaluated on a grid of at most {camp['max_step']:g} s and at every "
+        "controller call). Initial states: " + ", ".join(camp["starts"]) + " (in each controller's certified "
+        "ellipsoid); true nonlinearities: "
+        + ", ".join(FAMILY_LABELS.get(f, f) for f in camp["families"])
+        + "."
+        + (f" Sampling jitter of the robust NMPC: ±{camp['jitter']:g} of its period." if camp["jitter"] else ""),
+        "",
+    ]
+    if command:
+        lines += ["Produced by", "", "```bash", command, "```", ""]
+    clean = summary["certified_clean"]
+    if clean is not None:
+        verdict = "hold" if clean else "do **not** hold"
+        lines += [
+            f"**Certified schemes (Theorem 1, Algorithms 1-2, Theorem 3): the guarantees {verdict} in every run** "
+            f"(a violation is a row value above 1 + {tol['violation']:g}, an exit a level x'Px/alpha above "
+            f"1 + {tol['exit']:g}, a Lyapunov increase a rise of x'Px/alpha between two grid points above "
+            f"{tol['lyapunov_rtol']:g} times the level + {tol['lyapunov_atol']:g}).",
+            "",
+        ]
+    lines += [HEADER.format(what="controller")]
+    for s in summary["controllers"].values():
+        lines.append(_row(s["label"], s))
+    lines.append("")
+    if "qih" in summary["controllers"]:
+        lines += [
+            "The QIH-NMPC predicts with the nominal model and has no guarantee for another member of the "
+            "sector: its violations under model mismatch are expected and reported as measured. Its exits and "
+            "Lyapunov increases are not defined (no certificate in force).",
+            "",
+        ]
+    for s in summary["controllers"].values():
+        lines += [f"## {s['label']}", "", HEADER.format(what="true nonlinearity")]
+        for fam, fs in s["families"].items():
+            lines.append(_row(FAMILY_LABELS.get(fam, fam), fs))
+        lines.append("")
+    for key, title in (
+        ("worst_constraint", "Worst constraint value per run"),
+        ("cost", "Cost J(T) per nonlinearity"),
+        ("worst_runs", "The five worst runs, replayed"),
+    ):
+        if key in figures:
+            lines += [f"## {title}", "", f"![{title}]({figures[key]})", ""]
+    if summary["failed_runs"]:
+        lines += [
+            "## Failed runs",
+            "",
+            "| run | controller | nonlinearity | outcome | error |",
+            "|---|---|---|---|---|",
+        ]
+        for r in summary["failed_runs"]:
+            msg = str(r["error"]).replace("|", "\\|")[:300]
+            lines.append(
+                f"| {r['run']} | {r['controller']} | {r['family']} | {r['outcome']} | {r['error_type']}: {msg} |"
+            )
+        lines.append("")
+    t = summary["timing"]
+    lines += [
+        f"Computed {t['runs_computed']} runs in {t['wall_time_s']:.1f} s ({_fmt(t['runs_per_second'], '.2f')} runs/s "
+        f"on {t['workers']} workers) in the last call; every run's record is in `part-*.parquet`.",
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,249 @@
+"""A campaign's folder: its settings, its designs, and its results as Parquet parts (internal).
+
+Layout (every file written atomically through :class:`lurempc._files.OutputFolder`,
+which lists it in the folder's manifest)::
+
+    campaign.json            the settings (CampaignSpec) and the lurempc that wrote them
+    design-*.json            the verified designs (version-1 documents, verified again on load)
+    part-00000.parquet ...   the records of batch 0, 1, ... (one row per run)
+    summary.json, report.md, campaign_*.png   the report, written at the end
+
+A batch is written as soon as its task completes, so an interrupted campaign keeps every
+finished batch; ``resume`` recomputes only the batches whose part is missing.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .. import _documents as docs
+from .._files import MANIFEST, OutputFolder
+from .._logging import LOGGER
+from .._version import __version__
+from ..design.result import FeedbackDesign
+from ..errors import FileFormatError, OutputError
+from ..lookup import LookupTable
+from ._designs import DESIGN_FILES, CampaignDesigns
+from ._plant import CampaignPlant
+from ._runner import TIMING_COLUMNS
+from ._spec import CampaignSpec
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+__all__ = [
+    "SPEC_FILE",
+    "PART_PATTERN",
+    "COLUMN_TYPES",
+    "part_name",
+    "record_frame",
+    "open_campaign_folder",
+    "write_part",
+    "finished_batches",
+    "read_campaign",
+    "read_spec_document",
+    "load_designs",
+    "save_designs",
+    "MAX_SPEC_BYTES",
+]
+
+SPEC_FILE = "campaign.json"
+PART_PATTERN = re.compile(r"part-(\d{5,})\.parquet")
+MAX_SPEC_BYTES = 64 * 2**20
+"""Size limit of ``campaign.json`` (64 MiB: the plant and the given points)."""
+
+COLUMN_TYPES: dict[str, str] = {
+    "run": "int64",
+    "controller": "string",
+    "index": "int64",
+    "seed": "int64",
+    "family": "string",
+    "nonlinearity": "string",
+    "start": "string",
+    "engine": "string",
+    "outcome": "string",
+    "error_type": "string",
+    "error": "string",
+    "worst_constraint": "float64",
+    "worst_row": "Int64",
+    "worst_constraint_events": "float64",
+    "violated": "boolean",
+    "max_level": "float64",
+    "exited": "boolean",
+    "lyapunov_increase": "float64",
+    "lyapunov_increases": "Int64",
+    "final_state_norm": "float64",
+    "J_final": "float64",
+    "steps": "Int64",
+    "events": "Int64",
+    "fallbacks": "Int64",
+    "uncertified_steps": "Int64",
+    "compute_median_ms": "float64",
+    "compute_max_ms": "float64",
+    "wall_time_s": "float64",
+    "spec": "string",
+}
+"""The columns of a record (besides ``x0_0`` ... ``x0_{n-1}``, float64) and their pandas types."""
+
+
+def part_name(batch: int) -> str:
+    return f"part-{batch:05d}.parquet"
+
+
+def record_frame(records: Sequence[Mapping[str, Any]], n: int) -> pd.DataFrame:
+    """The records as a DataFrame with the campaign's fixed columns and types."""
+    types = dict(COLUMN_TYPES)
+    x0 = {f"x0_{k}": "float64" for k in range(n)}
+    types = {**{k: v for k, v in types.items() if k != "spec"}, **x0, "spec": "string"}
+    import pandas as pd
+
+    frame = pd.DataFrame.from_records(list(records), columns=list(types))
+    for col, kind in types.items():
+        if kind == "string":
+            frame[col] = frame[col].fillna("")
+        frame[col] = frame[col].astype(kind)  # type: ignore[call-overload]
+    return frame
+
+
+def _spec_file(spec: CampaignSpec) -> str:
+    doc = {"written_by": f"lurempc {__version__}", "spec": spec.document()}
+    return json.dumps(doc, indent=1, allow_nan=False) + "\n"
+
+
+def read_spec_document(path: Path) -> dict[str, Any]:
+    """The stored settings of a campaign folder (the ``spec`` of ``campaign.json``)."""
+    doc = docs.read_json(path / SPEC_FILE, max_bytes=MAX_SPEC_BYTES, what="campaign file", error=FileFormatError)
+    if not isinstance(doc, dict) or not isinstance(doc.get("spec"), dict):
+        raise FileFormatError(f"{path / SPEC_FILE}: not a lurempc campaign file (no key 'spec')")
+    return doc["spec"]
+
+
+def _differences(stored: Any, new: Any, where: str = "") -> list[str]:
+    if isinstance(stored, dict) and isinstance(new, dict):
+        out = []
+        for k in sorted(set(stored) | set(new)):
+            out += _differences(stored.get(k), new.get(k), f"{where}.{k}" if where else k)
+        return out
+    return [] if stored == new else [where or "(the whole document)"]
+
+
+def open_campaign_folder(out: Path, spec: CampaignSpec, *, resume: bool, force: bool) -> tuple[OutputFolder, bool]:
+    """Claim the output folder; (folder, True if it already holds this campaign).
+
+    Raises
+    ------
+    OutputError
+        If the folder holds a campaign and ``resume`` is False, or holds a campaign made
+        with other settings (the differing keys are named).
+    """
+    folder = OutputFolder.open(out, force=force)
+    if SPEC_FILE not in folder.files:
+        if (folder.path / SPEC_FILE).exists():
+            raise OutputError(f"{folder.path / SPEC_FILE} exists but lurempc did not write it: choose another folder")
+        folder.write_text(SPEC_FILE, _spec_file(spec))
+        return folder, False
+    if not resume:
+        raise OutputError(
+            f"the folder {out} already holds a campaign: pass --resume (resume=True) to complete it, "
+            "or choose a new folder"
+        )
+    stored = read_spec_document(folder.path)
+    new = json.loads(json.dumps(spec.document(), allow_nan=False))
+    diff = _differences(stored, new)
+    if diff:
+        shown = ", ".join(diff[:8]) + (" ..." if len(diff) > 8 else "")
+        raise OutputError(
+            f"the folder {out} holds a campaign made with other settings ({shown} differ): "
+            "resume with the same settings, or choose a new folder"
+        )
+    return folder, True
+
+
+def save_designs(folder: OutputFolder, designs: CampaignDesigns) -> None:
+    """Write each design of the campaign into its folder (``design-*.json``)."""
+    for key, design in designs.items():
+        if design is not None:
+            folder.write_text(DESIGN_FILES[key], json.dumps(design.to_dict(), indent=1, allow_nan=False) + "\n")
+
+
+def load_designs(path: Path, plant: CampaignPlant) -> CampaignDesigns:
+    """The designs stored in a campaign's folder, verified again and bound to its plant."""
+    s, c = plant.system, plant.constraints
+    files = {k: path / name for k, name in DESIGN_FILES.items()}
+    return CampaignDesigns(
+        linear=FeedbackDesign.load(files["linear"], system=s, constraints=c) if files["linear"].is_file() else None,
+        table=LookupTable.load(files["table"], system=s, constraints=c) if files["table"].is_file() else None,
+        terminal=FeedbackDesign.load(files["terminal"], system=s, constraints=c)
+        if files["terminal"].is_file()
+        else None,
+    )
+
+
+def write_part(folder: OutputFolder, batch: int, records: Sequence[Mapping[str, Any]], n: int) -> Path:
+    """Write one batch's records as ``part-<batch>.parquet`` (atomically, listed in the manifest)."""
+    buffer = io.BytesIO()
+    record_frame(records, n).to_parquet(buffer, engine="pyarrow", index=False)
+    return folder.write_bytes(part_name(batch), buffer.getvalue())
+
+
+def finished_batches(folder: OutputFolder, spec: CampaignSpec) -> set[int]:
+    """The batches whose part is in the folder with exactly the batch's runs (others are recomputed)."""
+    done = set()
+    for name in folder.files:
+        m = PART_PATTERN.fullmatch(name)
+        if m is None:
+            continue
+        b = int(m.group(1))
+        expected = list(range(b * spec.batch_size, min((b + 1) * spec.batch_size, spec.total)))
+        try:
+            import pandas as pd
+
+            runs = pd.read_parquet(folder.path / name, columns=["run"])["run"].tolist()
+        except (OSError, ValueError) as exc:
+            LOGGER.warning("campaign: %s is unreadable (%s); its batch is recomputed", name, exc)
+            continue
+        if runs == expected:
+            done.add(b)
+        else:
+            LOGGER.warning("campaign: %s does not hold the runs of batch %d; it is recomputed", name, b)
+    return done
+
+
+def read_campaign(folder: str | Path, *, timings: bool = True) -> pd.DataFrame:
+    """The records of a campaign's folder, one row per run, sorted by run number.
+
+    Parameters
+    ----------
+    folder : str or Path
+        A folder written by :func:`~lurempc.campaign` (or ``lurempc campaign``).
+    timings : bool
+        Keep the columns that measure the machine (``compute_median_ms``,
+        ``compute_max_ms``, ``wall_time_s``); without them two campaigns with the same
+        settings have equal frames.
+
+    Raises
+    ------
+    FileFormatError
+        If the folder holds no campaign written by lurempc.
+    """
+    path = Path(folder)
+    manifest = path / MANIFEST
+    if not manifest.is_file():
+        raise FileFormatError(f"{path}: not a folder written by lurempc (no {MANIFEST})")
+    try:
+        listed = json.loads(manifest.read_text(encoding="utf-8"))["files"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise FileFormatError(f"{manifest}: unreadable manifest ({exc})") from None
+    parts = sorted(n for n in listed if isinstance(n, str) and PART_PATTERN.fullmatch(n))
+    if not parts:
+        raise FileFormatError(f"{path}: the folder holds no campaign results (no part-*.parquet)")
+    import pandas as pd
+
+    frame = pd.concat([pd.read_parquet(path / n) for n in parts], ignore_index=True)
+    frame = frame.sort_values("run", kind="stable").reset_index(drop=True)
+    return frame.drop(columns=list(TIMING_COLUMNS)) if not timings else frame

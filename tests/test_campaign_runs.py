@@ -1,0 +1,187 @@
+"""One run of a campaign, without Dask: its specification, its checks, and its failures.
+
+The checks of a record must catch a plant outside the sector (a wrong sign or a wrong β
+in a certificate would look the same): then the certificate's Lyapunov value rises and
+the state leaves the certified ellipsoid, while for every member of the sector it does not.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import lurempc as lm
+from lurempc.campaign import FAMILIES
+from lurempc.campaign._api import build_spec
+from lurempc.campaign._designs import CampaignDesigns, compute_designs
+from lurempc.campaign._members import InForceAdversary, build_member, draw_member, valid_families
+from lurempc.campaign._plant import CampaignPlant, load_campaign_plant
+from lurempc.campaign._runner import EXIT_TOL, VIOLATION_TOL, Context, Witness, run_recorded
+from lurempc.campaign._spec import draw_start, jittered_instants, run_specs
+
+BOUNDARY_RTOL = 1e-12
+"""A boundary start lies on ∂E to rounding: |xᵀPx/α − 1| ≤ this (a few ulps of the Cholesky solve)."""
+
+SECTOR_POINTS = 2001
+"""Grid of check_sector for the drawn members."""
+
+
+@pytest.fixture(scope="module")
+def plant() -> CampaignPlant:
+    p = load_campaign_plant("arm")
+    return dataclasses.replace(p, settings=dataclasses.replace(p.settings, n_ellipsoids=4))
+
+
+@pytest.fixture(scope="module")
+def designs(plant) -> CampaignDesigns:
+    return compute_designs(plant, ("linear", "offline", "robust"))
+
+
+def options(**kw):
+    base = dict(
+        controllers=("linear", "offline", "robust"),
+        runs=12,
+        seed=7,
+        families=None,
+        starts=None,
+        directions=None,
+        points=None,
+        t_final=0.4,
+        max_step=None,
+        jitter=0.0,
+        batch_size=5,
+        rtol=1e-8,
+        atol=1e-10,
+        engine="simulate",
+    )
+    return base | kw
+
+
+def spec_for(controller, x0, member, *, t_final=0.6, sample_times=None):
+    return {
+        "run": 0, "controller": controller, "index": 0, "seed": 0, "family": member["kind"], "nonlinearity": member,
+        "start": "points", "x0": list(map(float, x0)), "sample_times": sample_times, "t_final": t_final,
+        "max_step": 0.005, "rtol": 1e-8, "atol": 1e-10, "engine": "simulate",
+    }  # fmt: skip
+
+
+def test_run_specs_depend_on_seed_and_index_only(plant, designs):
+    spec = build_spec(plant, options())
+    whole = run_specs(spec, plant, designs, range(spec.total))
+    pieces = run_specs(spec, plant, designs, range(20, 36)) + run_specs(spec, plant, designs, range(20))
+    assert sorted(pieces, key=lambda s: s["run"]) == whole
+    other = run_specs(build_spec(plant, options(seed=8)), plant, designs, range(spec.total))
+    assert [s["x0"] for s in other] != [s["x0"] for s in whole]
+
+
+def test_run_i_of_two_controllers_meets_the_same_member(plant, designs):
+    spec = build_spec(plant, options())
+    specs = run_specs(spec, plant, designs, range(spec.total))
+    by = {(s["controller"], s["index"]): s for s in specs}
+    for i in range(12):
+        a, b = by[("offline", i)], by[("robust", i)]
+        assert a["nonlinearity"] == b["nonlinearity"] and a["family"] == b["family"]
+
+
+def test_the_runs_cycle_through_families_times_starts(plant, designs):
+    spec = build_spec(plant, options(runs={"linear": 30}, controllers=("linear",)))
+    specs = run_specs(spec, plant, designs, range(30))
+    pairs = {(s["family"], s["start"]) for s in specs}
+    assert pairs == {(f, s) for f in spec.families for s in spec.starts}
+
+
+@pytest.mark.parametrize("mode", ["uniform", "boundary", "directions"])
+def test_starts_lie_in_the_certified_ellipsoid(mode, designs):
+    E = designs.linear.ellipsoid
+    rng = np.random.default_rng(3)
+    d = [[1.0, 0.0, 0.5, 0.0]]
+    xs = np.array([draw_start(mode, rng, E, k, d, []) for k in range(200)])
+    level = E.value(xs) / E.alpha
+    assert np.all(level <= 1.0 + BOUNDARY_RTOL)
+    if mode == "boundary":
+        assert np.all(np.abs(level - 1.0) <= BOUNDARY_RTOL)
+    if mode == "directions":  # on the ray ±d
+        cross = xs - np.outer(xs @ np.array(d[0]) / 1.25, d[0])
+        assert np.allclose(cross, 0.0, atol=1e-12)
+    if mode == "uniform":  # uniform in volume: P(level <= 2^(-2/n)) = 1/2 for a ball in R^n
+        assert abs(np.mean(level <= 0.5 ** (2 / 4)) - 0.5) < 0.12
+
+
+def test_jittered_instants_are_increasing_and_near_the_grid():
+    t = np.array(jittered_instants(np.random.default_rng(1), 0.125, 2.5, 0.3))
+    assert t[0] == 0.0 and np.all(np.diff(t) > 0) and t[-1] < 2.5
+    k = np.arange(len(t))
+    assert np.all(np.abs(t[1:] - 0.125 * k[1:]) <= 0.3 * 0.125)
+
+
+@pytest.mark.parametrize("kind", [f for f in FAMILIES if f not in ("switching", "worst_case")])
+def test_drawn_members_lie_in_the_plants_sector(kind, plant):
+    z = np.full(1, 2.0)
+    desc = draw_member(kind, np.random.default_rng(5), plant.system, z)
+    gamma = build_member(desc, plant.system)
+    result = lm.check_sector(gamma, plant.system.beta, z_range=(-10.0, 10.0), n_points=SECTOR_POINTS, check=False)
+    assert result.ok, (kind, result)
+    assert json.loads(json.dumps(desc)) == desc  # JSON-ready, so a run can be replayed
+
+
+def test_identity_minus_sin_needs_the_range_on_a_narrow_sector():
+    narrow = lm.LureSystem([[0.0]], [[1.0]], [[1.0]], [[1.0]], beta=0.2)
+    ranged = lm.LureSystem([[0.0]], [[1.0]], [[1.0]], [[1.0]], beta=0.2, z_max=1.0)
+    assert "identity_minus_sin" not in valid_families(narrow)  # z - sin z has slopes up to 1.22
+    assert "identity_minus_sin" in valid_families(ranged)  # on |z| <= 1: up to 1 - sin 1 = 0.159
+    assert "sin_plus_identity" not in valid_families(ranged)
+
+
+def test_in_force_adversary_attacks_the_current_certificate(plant, designs):
+    witness = Witness(lm.OfflineMPC(designs.table), "offline")
+    gamma = InForceAdversary(plant.system, witness.adversary)
+    x = designs.table.ellipsoid(2).boundary_point([1.0, 0.3, 0.2, -0.1]) * 0.99
+    assert np.all(gamma.evaluate(0.0, x, plant.system.H @ x) == 0.0)  # before the first law: γ = 0
+    witness.reset()
+    witness.law(0.0, x)
+    j = witness.inner.index
+    expected = lm.WorstCase(plant.system, designs.table.P[j]).evaluate(0.0, x, plant.system.H @ x)
+    assert j == 2 and np.array_equal(gamma.evaluate(0.0, x, plant.system.H @ x), expected)
+
+
+@pytest.mark.parametrize("controller", ["linear", "offline", "robust"])
+def test_members_of_the_sector_keep_every_guarantee(controller, plant, designs):
+    E = designs.start_ellipsoid(controller)
+    x0 = E.boundary_point([1.0, 0.0, 0.4, 0.0])
+    rec = run_recorded(spec_for(controller, x0, {"kind": "upper_edge", "beta": [2.0]}), Context(plant, designs))
+    assert rec["outcome"] == "ok", rec["error"]
+    assert not rec["violated"] and rec["worst_constraint"] <= 1.0 + VIOLATION_TOL
+    assert not rec["exited"] and rec["max_level"] <= 1.0 + EXIT_TOL
+    assert rec["lyapunov_increases"] == 0 and rec["lyapunov_increase"] < 0.0
+    assert rec["uncertified_steps"] == 0
+
+
+@pytest.mark.parametrize("controller", ["linear", "offline", "robust"])
+def test_a_plant_outside_the_sector_is_caught(controller, plant, designs):
+    """γ = 20 z is ten times the certified slope β = 2: the Lyapunov value must rise."""
+    E = designs.start_ellipsoid(controller)
+    x0 = E.boundary_point([1.0, 0.0, 0.4, 0.0])
+    rec = run_recorded(spec_for(controller, x0, {"kind": "upper_edge", "beta": [20.0]}), Context(plant, designs))
+    assert rec["outcome"] == "ok", rec["error"]
+    assert rec["lyapunov_increases"] > 0 and rec["lyapunov_increase"] > 0.0
+    if controller != "linear":  # the linear law's ellipsoid happens to hold here; the tables' do not
+        assert rec["exited"] and rec["max_level"] > 1.0 + EXIT_TOL
+
+
+def test_a_failing_run_is_a_record_with_its_error(plant, designs):
+    x0 = 1.5 * designs.linear.ellipsoid.boundary_point([1.0, 0.0, 0.0, 0.0])
+    rec = run_recorded(spec_for("linear", x0, {"kind": "tanh", "beta": [2.0]}), Context(plant, designs))
+    assert rec["outcome"] == "error" and rec["error_type"] == "OutsideRegionError"
+    assert "outside the law's certified ellipsoid" in rec["error"]
+    assert rec["x0_0"] == x0[0] and json.loads(rec["spec"])["x0"] == list(x0)
+
+
+def test_jittered_robust_nmpc_applies_the_given_instants(plant, designs):
+    instants = jittered_instants(np.random.default_rng(2), 0.125, 0.6, 0.2)
+    x0 = designs.terminal.ellipsoid.boundary_point([1.0, 0.0, 0.0, 0.0]) * 0.9
+    rec = run_recorded(spec_for("robust", x0, {"kind": "tanh", "beta": [2.0]}, sample_times=instants),
+                       Context(plant, designs))  # fmt: skip
+    assert rec["outcome"] == "ok" and rec["steps"] == len(instants)
