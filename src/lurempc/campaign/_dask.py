@@ -113,6 +113,7 @@ def run_tasks(
                     "the batches written so far are kept: fix the cause and run again with resume"
                 ) from exc
             on_result(b, records)
+            future.release()  # written: the cluster may forget it
     finally:
         client.cancel(list(futures), force=True)
         client.cancel([shared], force=True)
