@@ -124,6 +124,9 @@ def test_resume_recomputes_only_the_missing_runs_and_equals_an_uninterrupted_cam
     assert 8 <= written < 16
     resumed = small(plant, tmp_path / "cut", resume=True, **kw)
     assert resumed.runs_computed == 16 - written
+    calls = json.loads((tmp_path / "cut" / "calls.json").read_text())  # the interrupted call is logged too
+    assert [c["runs_computed"] for c in calls] == [written, 16 - written]
+    assert resumed.summary["timing"]["calls"] == calls
     a, b = read_campaign(tmp_path / "whole", timings=False), read_campaign(tmp_path / "cut", timings=False)
     pd.testing.assert_frame_equal(a, b)
     assert len(whole.records) == 16

@@ -185,3 +185,15 @@ def test_jittered_robust_nmpc_applies_the_given_instants(plant, designs):
     rec = run_recorded(spec_for("robust", x0, {"kind": "tanh", "beta": [2.0]}, sample_times=instants),
                        Context(plant, designs))  # fmt: skip
     assert rec["outcome"] == "ok" and rec["steps"] == len(instants)
+
+
+def test_the_qih_baseline_is_run_but_not_judged(plant, designs):
+    """The QIH-NMPC certifies nothing against another γ: no level, no exit, no uncertified steps."""
+    short = dataclasses.replace(plant, settings=dataclasses.replace(plant.settings, qih_horizon=0.25))
+    x0 = 0.5 * designs.terminal.ellipsoid.boundary_point([1.0, 0.0, 0.0, 0.0])
+    spec = spec_for("qih", x0, {"kind": "sin_plus_identity", "beta": [2.0]}, t_final=0.1)
+    rec = run_recorded(spec, Context(short, designs))
+    assert rec["outcome"] == "ok", rec["error"]
+    assert rec["steps"] == 4  # t_final / qih_sample_time
+    assert rec["exited"] is None and rec["lyapunov_increases"] is None and rec["uncertified_steps"] is None
+    assert np.isnan(rec["max_level"]) and not rec["violated"]

@@ -34,7 +34,9 @@ from ._store import (
     open_campaign_folder,
     read_campaign,
     read_spec_document,
+    record_call,
     save_designs,
+    timing_summary,
     write_part,
 )
 from ._summary import summarize, worst_runs
@@ -299,29 +301,20 @@ def campaign(
     done = finished_batches(folder, spec) if existing else set()
     pending = [(b, r) for b, r in batch_ranges(spec) if b not in done]
     LOGGER.info("campaign: %d of %d batches to compute (%d runs in all)", len(pending), spec.n_batches, spec.total)
+    call: dict[str, Any] = {"runs_computed": 0, "workers": 0, "wall_time_s": 0.0}
     t0 = time.perf_counter()
-    computed, workers_used = _execute(
-        folder,
-        spec,
-        p,
-        designs,
-        pending,
-        progress_,
-        on_batch,
-        dict(client=client, scheduler_address=scheduler_address, workers=n_workers),
-    )
-    elapsed = time.perf_counter() - t0
+    try:
+        cluster = dict(client=client, scheduler_address=scheduler_address, workers=n_workers)
+        _execute(folder, spec, p, designs, pending, progress_, on_batch, cluster, call)
+    finally:
+        call["wall_time_s"] = time.perf_counter() - t0
+        if pending:
+            record_call(folder, call)
     frame = read_campaign(folder.path)
-    timing = {
-        "runs_computed": computed,
-        "wall_time_s": elapsed,
-        "runs_per_second": computed / elapsed if computed and elapsed > 0 else None,
-        "workers": workers_used,
-        "run_seconds_total": float(frame["wall_time_s"].sum()),
-    }
-    summary = summarize(frame, spec, timing)
-    files = _write_report(folder, frame, spec, p, designs, summary, figure_format, command) if report_ else {}
-    return CampaignResult(folder.path, spec, frame, summary, files, computed)
+    timing = timing_summary(folder.path, call, float(frame["wall_time_s"].sum()))
+    summary = summarize(frame, spec, timing, command)
+    files = _write_report(folder, frame, spec, p, designs, summary, figure_format) if report_ else {}
+    return CampaignResult(folder.path, spec, frame, summary, files, int(call["runs_computed"]))
 
 
 def _designs(folder: OutputFolder, plant: CampaignPlant, spec: CampaignSpec, existing: bool) -> CampaignDesigns:
@@ -349,23 +342,23 @@ def _execute(
     progress: bool,
     on_batch: Callable[[int, int, int], None] | None,
     cluster: dict[str, Any],
-) -> tuple[int, int]:
-    """Compute the pending batches; (runs computed, workers of the cluster)."""
+    call: dict[str, Any],
+) -> None:
+    """Compute the pending batches; ``call`` counts the runs computed and the workers of the cluster."""
     if not pending:
-        return 0, 0
+        return
     payload_doc = {"plant": spec.plant, "designs": designs.documents()}
     payload = {"key": document_key(payload_doc), **payload_doc}
     batches = [(b, run_specs(spec, plant, designs, r)) for b, r in pending]
     todo = sum(len(r) for _, r in pending)
     done_before = spec.total - todo
-    computed = 0
     with cluster_client(**cluster) as client, RunProgress(todo, enabled=progress) as bar:
-        n_workers = len(client.scheduler_info().get("workers", {})) or (cluster["workers"] or default_workers())
+        call["workers"] = len(client.scheduler_info().get("workers", {})) or (cluster["workers"] or default_workers())
 
         def on_result(b: int, records: list[dict[str, Any]]) -> None:
-            nonlocal computed
             write_part(folder, b, records, plant.system.n)
-            computed += len(records)
+            call["runs_computed"] += len(records)
+            computed = call["runs_computed"]
             bar.advance(len(records))
             LOGGER.info(
                 "campaign: batch %d written (%d/%d runs, %.2f runs/s)", b, done_before + computed, spec.total, bar.rate
@@ -378,12 +371,11 @@ def _execute(
         except BaseException:
             LOGGER.warning(
                 "campaign: stopped with %d of %d runs written to %s; run it again with resume to complete it",
-                done_before + computed,
+                done_before + call["runs_computed"],
                 spec.total,
                 folder.path,
             )
             raise
-    return computed, n_workers
 
 
 def _write_report(
@@ -394,7 +386,6 @@ def _write_report(
     designs: CampaignDesigns,
     summary: dict[str, Any],
     fmt: str,
-    command: str | None,
 ) -> dict[str, Path]:
     """summary.json, report.md and the figures (the five worst runs replayed on this machine)."""
     ctx = Context(plant, designs)
@@ -413,7 +404,7 @@ def _write_report(
     files = {k: folder.write_bytes(f"{FIGURE_FILES[k]}.{fmt}", data) for k, data in figures.items()}
     files["summary"] = folder.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     names = {k: p.name for k, p in files.items()}
-    files["report"] = folder.write_text("report.md", report_markdown(summary, names, command))
+    files["report"] = folder.write_text("report.md", report_markdown(summary, names))
     return files
 
 

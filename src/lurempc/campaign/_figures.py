@@ -19,30 +19,18 @@ import numpy as np
 
 from ..constraints import Constraints
 from ..trajectory import Trajectory
-from ._members import member_label
+from ._members import FAMILY_LABELS, member_label
 from ._runner import VIOLATION_TOL, Certificate, level_series
 from ._summary import LABELS
 
 if TYPE_CHECKING:
     import pandas as pd
 
-__all__ = ["COLORS", "worst_constraint_figure", "cost_figure", "worst_runs_figure", "FAMILY_LABELS"]
+__all__ = ["COLORS", "worst_constraint_figure", "cost_figure", "worst_runs_figure"]
 
 COLORS = {"linear": "#7f7f7f", "offline": "#1f1f1f", "robust": "#1f77b4", "qih": "#d62728"}
 """One colour per controller (grey, black, blue; red for the non-robust baseline)."""
 
-FAMILY_LABELS = {
-    "sin_plus_identity": "sin z + z",
-    "identity_minus_sin": "z - sin z",
-    "tanh": "beta tanh z",
-    "saturation": "saturation",
-    "dead_zone": "dead zone",
-    "lower_edge": "gamma = 0",
-    "upper_edge": "gamma = beta z",
-    "random_smooth": "random smooth",
-    "switching": "switching",
-    "worst_case": "worst case",
-}
 BOUND = {"color": "0.0", "linestyle": (0, (6, 3)), "linewidth": 1.1}
 FONT = 10
 ROW = r"$\max_i\; c_i^\top x + d_i^\top u$"
@@ -70,7 +58,10 @@ def worst_constraint_figure(frame: pd.DataFrame, controllers: Sequence[str], fmt
     values = ok["worst_constraint"].to_numpy(dtype=float)
     hi = max(1.05, float(values.max()) * 1.02) if values.size else 1.05
     lo = min(float(values.min()) * 0.98, 0.9) if values.size else 0.0
-    bins = np.linspace(lo, hi, 60)
+    # one bin edge just above the bound: a value ≤ 1 + VIOLATION_TOL never shares a bin with a violation
+    h = (1.0 - lo) / 50.0
+    edge = 1.0 + VIOLATION_TOL
+    bins = edge + h * np.arange(-int(np.ceil((edge - lo) / h)), int(np.ceil((hi - edge) / h)) + 1)
     fig = Figure(figsize=(8.0, 1.9 * len(controllers) + 0.8))
     axes = fig.subplots(len(controllers), 1, sharex=True, squeeze=False)[:, 0]
     _margins(fig, top=0.3, bottom=0.6, left=0.7, right=0.2, hspace=0.45)

@@ -5,9 +5,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from ._figures import FAMILY_LABELS
+from ._members import FAMILY_LABELS
 
-__all__ = ["report_markdown"]
+__all__ = ["report_markdown", "summary_table"]
 
 
 def _fmt(v: Any, spec: str = ".4f") -> str:
@@ -19,9 +19,9 @@ def _row(name: str, s: Mapping[str, Any]) -> str:
     w = "–" if worst is None else f"{worst['value']:.4f} (run {worst['run']}, row {worst['row']})"
     J = s["J_final"]
     return (
-        f"| {name} | {s['runs']} | {s['violations']} | {s['exits']} | {s['lyapunov_increases']} | {w} | "
-        f"{_fmt(J['median'])} | {_fmt(J['p95'])} | {_fmt(J['max'])} | {s['fallbacks']} | "
-        f"{s['uncertified_steps']} | {s['errors'] + s['nan']} |"
+        f"| {name} | {s['runs']} | {s['violations']} | {_fmt(s['exits'], 'd')} | "
+        f"{_fmt(s['lyapunov_increases'], 'd')} | {w} | {_fmt(J['median'])} | {_fmt(J['p95'])} | {_fmt(J['max'])} | "
+        f"{s['fallbacks']} | {_fmt(s['uncertified_steps'], 'd')} | {s['errors'] + s['nan']} |"
     )
 
 
@@ -31,9 +31,15 @@ HEADER = (
 )
 
 
+def summary_table(summary: Mapping[str, Any]) -> list[str]:
+    """The table of one line per controller (Markdown lines)."""
+    return [HEADER.format(what="controller"), *(_row(s["label"], s) for s in summary["controllers"].values())]
+
+
 def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], command: str | None = None) -> str:
     """The report: what ran, the verdict for the certified schemes, one table per controller, the figures."""
     camp, tol = summary["campaign"], summary["tolerances"]
+    command = command or camp.get("command")
     lines = [
         f"# Robustness campaign on the plant `{camp['plant']}`",
         "",
@@ -58,10 +64,7 @@ def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], comm
             f"{tol['lyapunov_rtol']:g} times the level + {tol['lyapunov_atol']:g}).",
             "",
         ]
-    lines += [HEADER.format(what="controller")]
-    for s in summary["controllers"].values():
-        lines.append(_row(s["label"], s))
-    lines.append("")
+    lines += [*summary_table(summary), ""]
     if "qih" in summary["controllers"]:
         lines += [
             "The QIH-NMPC predicts with the nominal model and has no guarantee for another member of the "
@@ -95,9 +98,12 @@ def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], comm
             )
         lines.append("")
     t = summary["timing"]
+    calls = t["calls"]
     lines += [
-        f"Computed {t['runs_computed']} runs in {t['wall_time_s']:.1f} s ({_fmt(t['runs_per_second'], '.2f')} runs/s "
-        f"on {t['workers']} workers) in the last call; every run's record is in `part-*.parquet`.",
+        f"Wall time of the closed loops: {t['total_wall_time_s']:.0f} s in {len(calls)} call(s) "
+        f"({_fmt(t['total_runs_per_second'], '.2f')} runs/s"
+        + (f" on {calls[-1]['workers']} workers" if calls else "")
+        + f"); {t['run_seconds_total']:.0f} s of runs in all. Every run's record is in `part-*.parquet`.",
         "",
     ]
     return "\n".join(lines)

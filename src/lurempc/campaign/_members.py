@@ -39,6 +39,7 @@ from ..system import LureSystem
 
 __all__ = [
     "FAMILIES",
+    "FAMILY_LABELS",
     "SWITCHING_PERIODS",
     "FRACTION_RANGE",
     "InForceAdversary",
@@ -61,6 +62,20 @@ FAMILIES = (
     "worst_case",
 )
 """Every family of true nonlinearities a campaign knows, in the order runs cycle through them."""
+
+FAMILY_LABELS = {
+    "sin_plus_identity": "sin z + z",
+    "identity_minus_sin": "z - sin z",
+    "tanh": "beta tanh z",
+    "saturation": "saturation",
+    "dead_zone": "dead zone",
+    "lower_edge": "gamma = 0",
+    "upper_edge": "gamma = beta z",
+    "random_smooth": "random smooth",
+    "switching": "switching",
+    "worst_case": "worst case",
+}
+"""Short names of the families for tables and figures."""
 
 SWITCHING_PERIODS = (0.05, 0.5)
 """Range (s) of the switching member's period, drawn log-uniformly."""
@@ -204,4 +219,4 @@ def member_label(desc: Mapping[str, Any]) -> str:
         return f"random smooth (seed {desc['seed']})"
     if kind == "worst_case":
         return "worst case of the certificate in force"
-    return str(kind).replace("_", " ")
+    return FAMILY_LABELS.get(str(kind), str(kind))

@@ -18,6 +18,7 @@ import io
 import json
 import re
 from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,9 +51,14 @@ __all__ = [
     "load_designs",
     "save_designs",
     "MAX_SPEC_BYTES",
+    "CALLS_FILE",
+    "record_call",
+    "timing_summary",
 ]
 
 SPEC_FILE = "campaign.json"
+CALLS_FILE = "calls.json"
+"""The log of the calls that computed runs into the folder (how long each took, on how many workers)."""
 PART_PATTERN = re.compile(r"part-(\d{5,})\.parquet")
 MAX_SPEC_BYTES = 64 * 2**20
 """Size limit of ``campaign.json`` (64 MiB: the plant and the given points)."""
@@ -162,6 +168,45 @@ def open_campaign_folder(out: Path, spec: CampaignSpec, *, resume: bool, force: 
             "resume with the same settings, or choose a new folder"
         )
     return folder, True
+
+
+def _calls(path: Path) -> list[dict[str, Any]]:
+    try:
+        calls = json.loads((path / CALLS_FILE).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return []
+    return [c for c in calls if isinstance(c, dict)] if isinstance(calls, list) else []
+
+
+def record_call(folder: OutputFolder, call: Mapping[str, Any]) -> None:
+    """Append one call (runs computed, wall time, workers, when) to the folder's ``calls.json``."""
+    entry = {
+        "finished": datetime.now(UTC).isoformat(timespec="seconds"),
+        "runs_computed": int(call["runs_computed"]),
+        "wall_time_s": float(call["wall_time_s"]),
+        "workers": int(call["workers"]),
+        "lurempc": __version__,
+    }
+    calls = _calls(folder.path) if CALLS_FILE in folder.files else []
+    folder.write_text(CALLS_FILE, json.dumps([*calls, entry], indent=1) + "\n")
+
+
+def timing_summary(path: Path, last: Mapping[str, Any], run_seconds: float) -> dict[str, Any]:
+    """The timing of a campaign: this call, and all calls that computed runs into the folder."""
+    calls = _calls(path)
+    wall = sum(float(c.get("wall_time_s", 0.0)) for c in calls)
+    runs = sum(int(c.get("runs_computed", 0)) for c in calls)
+    computed, elapsed = int(last["runs_computed"]), float(last["wall_time_s"])
+    return {
+        "runs_computed": computed,
+        "wall_time_s": elapsed,
+        "runs_per_second": computed / elapsed if computed and elapsed > 0 else None,
+        "workers": int(last["workers"]),
+        "calls": calls,
+        "total_wall_time_s": wall,
+        "total_runs_per_second": runs / wall if runs and wall > 0 else None,
+        "run_seconds_total": run_seconds,
+    }
 
 
 def save_designs(folder: OutputFolder, designs: CampaignDesigns) -> None:

@@ -68,6 +68,11 @@ def _count(s: pd.Series) -> int:
     return int(s.fillna(False).astype(bool).sum())
 
 
+def _judged(s: pd.Series, count: Any) -> int | None:
+    """A count over the runs that have the column; None when none has it (the QIH-NMPC certifies nothing)."""
+    return None if len(s) and s.isna().all() else int(count(s))
+
+
 def _group(frame: pd.DataFrame) -> dict[str, Any]:
     """The statistics of one group of runs."""
     ok = frame[frame["outcome"] == "ok"]
@@ -83,13 +88,13 @@ def _group(frame: pd.DataFrame) -> dict[str, Any]:
         "error_types": {str(k): int(v) for k, v in errors["error_type"].value_counts().items()},
         "nan": int((frame["outcome"] == "nan").sum()),
         "violations": _count(frame["violated"]),
-        "exits": _count(frame["exited"]),
-        "lyapunov_increases": _count(frame["lyapunov_increases"].fillna(0) > 0),
+        "exits": _judged(frame["exited"], _count),
+        "lyapunov_increases": _judged(frame["lyapunov_increases"], lambda s: _count(s.fillna(0) > 0)),
         "max_level": _number(frame["max_level"].max()) if frame["max_level"].notna().any() else None,
         "max_lyapunov_increase": _number(frame["lyapunov_increase"].max())
         if frame["lyapunov_increase"].notna().any()
         else None,
-        "uncertified_steps": int(frame["uncertified_steps"].fillna(0).sum()),
+        "uncertified_steps": _judged(frame["uncertified_steps"], lambda s: int(s.fillna(0).sum())),
         "fallbacks": int(frame["fallbacks"].fillna(0).sum()),
         "worst_constraint": worst,
         "worst_constraint_events": _number(ok["worst_constraint_events"].max()) if len(ok) else None,
@@ -107,7 +112,9 @@ def worst_runs(frame: pd.DataFrame, k: int = 5) -> pd.DataFrame:
     return pool.sort_values(["worst_constraint", "run"], ascending=[False, True]).head(k)
 
 
-def summarize(frame: pd.DataFrame, spec: CampaignSpec, timing: dict[str, Any]) -> dict[str, Any]:
+def summarize(
+    frame: pd.DataFrame, spec: CampaignSpec, timing: dict[str, Any], command: str | None = None
+) -> dict[str, Any]:
     """The summary of a finished campaign (see docs/campaign-summary-schema.md)."""
     controllers: dict[str, Any] = {}
     for c in spec.controllers:
@@ -119,7 +126,7 @@ def summarize(frame: pd.DataFrame, spec: CampaignSpec, timing: dict[str, Any]) -
         controllers[c] = stats
     certified = [controllers[c] for c in spec.controllers if c in CERTIFIED]
     clean = all(
-        s["violations"] == 0 and s["exits"] == 0 and s["lyapunov_increases"] == 0 and s["errors"] == 0 and s["nan"] == 0
+        s["violations"] == 0 and not s["exits"] and not s["lyapunov_increases"] and s["errors"] == 0 and s["nan"] == 0
         for s in certified
     )
     failed = frame[frame["outcome"] != "ok"].head(MAX_LISTED_ERRORS)
@@ -140,6 +147,7 @@ def summarize(frame: pd.DataFrame, spec: CampaignSpec, timing: dict[str, Any]) -
             "jitter": spec.jitter,
             "batch_size": spec.batch_size,
             "engine": spec.engine,
+            "command": command,
         },
         "tolerances": {
             "violation": VIOLATION_TOL,

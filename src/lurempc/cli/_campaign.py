@@ -180,8 +180,12 @@ def _run(args: argparse.Namespace) -> int:
 
     from ..campaign import campaign
 
-    if not logging.getLogger("lurempc").handlers and not args.json:
-        logging.basicConfig(level=logging.WARNING, format="lurempc: %(message)s")
+    logger = logging.getLogger("lurempc")
+    if not logger.handlers and not args.json:  # the library's warnings (e.g. how to resume), not Dask's
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("lurempc: %(message)s"))
+        handler.setLevel(logging.WARNING)
+        logger.addHandler(handler)
     result = campaign(
         args.plant,
         out=args.out,
@@ -213,9 +217,18 @@ def _print_table(summary: dict[str, Any], out: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    console = Console(width=max(Console().width, 120))
     table = Table(title=f"Campaign on {summary['campaign']['plant']}: {summary['campaign']['total_runs']} runs")
-    for col in ("controller", "runs", "violations", "exits", "Lyapunov incr.", "worst row", "J median", "errors"):
+    for col in (
+        "controller",
+        "runs",
+        "violations",
+        "exits",
+        "Lyapunov incr.",
+        "worst constraint",
+        "J median",
+        "errors",
+    ):
         table.add_column(col, justify="left" if col == "controller" else "right")
     for s in summary["controllers"].values():
         worst = s["worst_constraint"]
@@ -223,8 +236,8 @@ def _print_table(summary: dict[str, Any], out: Path) -> None:
             s["label"],
             str(s["runs"]),
             str(s["violations"]),
-            str(s["exits"]),
-            str(s["lyapunov_increases"]),
+            "-" if s["exits"] is None else str(s["exits"]),
+            "-" if s["lyapunov_increases"] is None else str(s["lyapunov_increases"]),
             "-" if worst is None else f"{worst['value']:.4f}",
             "-" if s["J_final"]["median"] is None else f"{s['J_final']['median']:.4f}",
             str(s["errors"] + s["nan"]),
