@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import lurempc as lm
+from lurempc.campaign._dask import QUIET_SCHEDULER
 from lurempc.campaign._plant import load_campaign_plant
 from lurempc.campaign._runner import RUNNERS
 
@@ -62,8 +63,17 @@ def main() -> None:
 
     arm = load_campaign_plant("arm")
     plant = dataclasses.replace(arm, settings=dataclasses.replace(arm.settings, n_ellipsoids=5))
-    clusters = {k: LocalCluster(n_workers=k, threads_per_worker=1, processes=True, dashboard_address=None,
-                                silence_logs=logging.ERROR) for k in WORKERS}  # fmt: skip
+    clusters = {
+        k: LocalCluster(
+            n_workers=k,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs=QUIET_SCHEDULER,
+            silence_logs=logging.ERROR,
+        )
+        for k in WORKERS
+    }
     clients = {k: Client(c) for k, c in clusters.items()}
     logging.getLogger("distributed").setLevel(logging.ERROR)
     rates: dict[tuple[int, str], list[float]] = {(k, e): [] for k in WORKERS for e in ENGINES}

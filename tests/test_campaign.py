@@ -33,7 +33,12 @@ FAMILIES = ("sin_plus_identity", "tanh", "saturation", "upper_edge", "random_smo
 def client():
     with (
         distributed.LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+            n_workers=2,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": ":0"},
+            silence_logs=40,
         ) as cluster,
         distributed.Client(cluster) as c,
     ):

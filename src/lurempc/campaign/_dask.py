@@ -22,11 +22,15 @@ from .._logging import LOGGER
 from ..errors import ArgumentError, ArgumentTypeError, SimulationError
 from ._runner import run_batch
 
-__all__ = ["THREAD_ENV", "TASK_RETRIES", "cluster_client", "run_tasks", "default_workers"]
+__all__ = ["THREAD_ENV", "QUIET_SCHEDULER", "TASK_RETRIES", "cluster_client", "run_tasks", "default_workers"]
 
 THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 """Set in the embedded cluster's workers: one thread each, BLAS included (the SDP and the
 small matrix products gain nothing from threads, and threads would compete for the cores)."""
+
+QUIET_SCHEDULER = {"dashboard_address": ":0"}
+"""No dashboard, and the scheduler's HTTP routes on a free port (not 8787, which another
+cluster on a shared machine may hold)."""
 
 TASK_RETRIES = 2
 """Retries of a task that raised (a run's own failure never raises: it is recorded)."""
@@ -72,6 +76,7 @@ def cluster_client(
             threads_per_worker=1,
             processes=True,
             dashboard_address=None,
+            scheduler_kwargs=QUIET_SCHEDULER,
             silence_logs=logging.WARNING,
             env=THREAD_ENV,
         ) as cluster,

@@ -1,0 +1,78 @@
+"""Write the results section of docs/campaigns.md and docs/images/campaign_*.png from a campaign folder.
+
+    lurempc campaign arm --controllers linear,offline,robust \\
+        --runs linear=5000,offline=5000,robust=2000 --seed 1 --workers 2 --out arm-campaign
+    python docs/campaign_results.py arm-campaign [--took "3 h 10 min on 2 workers"]
+
+The figures are the ones the campaign wrote (copied, not redrawn); the section between
+the markers ``<!-- campaign-results:start -->`` and ``<!-- campaign-results:end -->`` of
+docs/campaigns.md is replaced by the command, the verdict and the per-controller table
+of the folder's summary.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from lurempc._files import write_bytes_atomic, write_text_atomic
+from lurempc.campaign._markdown import summary_table
+
+DOCS = Path(__file__).resolve().parent
+START, END = "<!-- campaign-results:start -->", "<!-- campaign-results:end -->"
+FIGURES = ("campaign_worst_constraint", "campaign_cost", "campaign_worst_runs")
+
+
+def section(summary: dict, took: str | None) -> str:
+    camp, t = summary["campaign"], summary["timing"]
+    runs = ", ".join(f"{n} {c}" for c, n in camp["runs"].items())
+    workers = sorted({c["workers"] for c in t["calls"]})
+    took = took or f"{t['total_wall_time_s'] / 60:.0f} min in {len(t['calls'])} call(s) on {workers} workers"
+    clean = summary["certified_clean"]
+    lines = [
+        f"{camp['total_runs']} closed loops of {camp['t_final']:g} s on the robot arm ({runs}; seed {camp['seed']}, "
+        f"engine `{camp['engine']}`), produced by",
+        "",
+        "```bash",
+        camp.get("command") or "(a Python call of lurempc.campaign)",
+        "```",
+        "",
+        f"The certified schemes keep every guarantee in every run: **{'yes' if clean else 'no'}** "
+        "(violations, exits and Lyapunov increases per controller below).",
+        "",
+        *summary_table(summary),
+        "",
+        "Fallbacks are steps at which the robust NMPC kept its previous certified solution (Theorem 3 (i)) "
+        "because a solve was inaccurate or failed verification; the QIH-NMPC is the non-robust baseline "
+        "(no certificate in force, so no exits or Lyapunov increases are defined for it).",
+        "",
+        f"Wall time of the closed loops: {took} ({t['run_seconds_total'] / 3600:.2f} h of runs in all).",
+        "",
+        "![worst constraint value per run](images/campaign_worst_constraint.png)",
+        "",
+        "![J(T) per nonlinearity](images/campaign_cost.png)",
+        "",
+        "![the five worst runs, replayed](images/campaign_worst_runs.png)",
+    ]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path)
+    parser.add_argument("--took", default=None, help="the campaign's total wall time, as text")
+    args = parser.parse_args()
+    summary = json.loads((args.folder / "summary.json").read_text(encoding="utf-8"))
+    for name in FIGURES:
+        write_bytes_atomic(DOCS / "images" / f"{name}.png", (args.folder / f"{name}.png").read_bytes(), overwrite=True)
+    page = DOCS / "campaigns.md"
+    text = page.read_text(encoding="utf-8")
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    write_text_atomic(page, f"{head}{START}\n{section(summary, args.took)}\n{END}{tail}", overwrite=True)
+    print(f"wrote {page} and {len(FIGURES)} figures")
+
+
+if __name__ == "__main__":
+    main()
