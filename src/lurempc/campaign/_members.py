@@ -95,6 +95,12 @@ def valid_families(system: LureSystem) -> tuple[str, ...]:
 
     ``sin_plus_identity`` (slope up to 2) needs β ≥ 2; ``identity_minus_sin`` on the range
     z_max needs β ≥ 1 − sin ẑ/ẑ; the other families are scaled to the plant's β.
+
+    Examples
+    --------
+    >>> narrow = LureSystem([[0.0]], [[1.0]], [[1.0]], [[1.0]], beta=1.5)  # z - sin z needs 1.22, sin z + z 2
+    >>> valid_families(narrow)[:3]
+    ('identity_minus_sin', 'tanh', 'saturation')
     """
     beta = system.beta
     out = []

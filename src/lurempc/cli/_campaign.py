@@ -40,7 +40,13 @@ def parse_list(choices: tuple[str, ...] | None = None) -> Any:
 
 
 def parse_runs(text: str) -> int | dict[str, int]:
-    """``N`` (runs per controller) or ``linear=5000,offline=5000,robust=2000``."""
+    """``N`` (runs per controller) or ``linear=5000,offline=5000,robust=2000``.
+
+    Examples
+    --------
+    >>> parse_runs("linear=5000,robust=2000"), parse_runs("40")
+    ({'linear': 5000, 'robust': 2000}, 40)
+    """
     if "=" not in text:
         return positive_int(text)
     out: dict[str, int] = {}
