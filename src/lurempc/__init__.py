@@ -8,12 +8,13 @@ polytopic constraints c_iᵀx + d_iᵀu ≤ 1. The four controllers of the refer
 closed loop with :func:`simulate` on a plant with any γ of the sector.
 """
 
-from . import examples, nonlinearities
+from . import examples, io, nonlinearities
+from ._fastsim import RunRecord
 from ._version import __version__
 from .campaign import CampaignPlant, CampaignResult, campaign, read_campaign, replay
 from .certify import Certificate
 from .constraints import Constraints
-from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, RobustMPC
+from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, QuadraticSwitch, RobustMPC
 from .design import (
     FeedbackDesign,
     certify_feedback,
@@ -44,10 +45,12 @@ from .errors import (
     TableFormatError,
     VerificationError,
 )
+from .io import PlantFile, load_plant, write_plant
 from .lookup import LookupTable
 from .nonlinearities import (
     DeadZone,
     IdentityMinusSin,
+    InForceWorstCase,
     LowerEdge,
     RandomSmooth,
     Saturation,
@@ -61,7 +64,7 @@ from .nonlinearities import (
 from .sector_check import SectorCheck, check_sector
 from .sector_fit import FittedSector, ShiftedNonlinearity, fit_sector
 from .sector_margin import SectorMargin, sector_margin
-from .simulate import simulate
+from .simulate import simulate, simulate_batch
 from .system import LureSystem
 from .trajectory import Trajectory
 
@@ -107,6 +110,7 @@ __all__ = [
     "Trajectory",
     "UpperEdge",
     "WorstCase",
+    "InForceWorstCase",
     "check_sector",
     "FittedSector",
     "ShiftedNonlinearity",
@@ -114,7 +118,10 @@ __all__ = [
     "SectorMargin",
     "sector_margin",
     "simulate",
+    "simulate_batch",
+    "RunRecord",
     "ControlLaw",
+    "QuadraticSwitch",
     "Controller",
     "Constraints",
     "DimensionError",
@@ -149,6 +156,10 @@ __all__ = [
     "certify_feedback",
     "design_terminal_region",
     "examples",
+    "io",
+    "load_plant",
+    "PlantFile",
+    "write_plant",
     "nonlinearities",
     "__version__",
     *_PLOTTING,

@@ -359,7 +359,9 @@ class ShiftedNonlinearity(SectorNonlinearity):
 
     Accepts z of shape (p,) or (..., p) like every :class:`SectorNonlinearity` (a γ that takes
     only (p,) points is called row by row), and has a CasADi ``symbolic`` form when γ has one.
-    The sector is guaranteed on the fitted range only (``z_max``), not for all z.
+    The sector is guaranteed on the fitted range only (``z_max``), not for all z. A γ that
+    depends on time or state (a :class:`SectorNonlinearity` with ``static = False``) keeps
+    doing so: :meth:`evaluate` subtracts ``lower·z`` from its ``evaluate(t, x, z)``.
 
     Parameters
     ----------
@@ -384,14 +386,24 @@ class ShiftedNonlinearity(SectorNonlinearity):
     def __init__(
         self, gamma: Callable[..., Any], lower: ArrayLike, upper: ArrayLike, z_max: ArrayLike, *, vectorized: bool
     ) -> None:
+        if not callable(gamma):
+            raise ArgumentTypeError(f"gamma must be callable as gamma(z), got {type(gamma).__name__}")
         lo = np.atleast_1d(as_float_array("lower", lower)).astype(float)
         hi = np.atleast_1d(as_float_array("upper", upper)).astype(float)
         if lo.shape != hi.shape:
             raise DimensionError(f"lower and upper must have the same shape, got {lo.shape} and {hi.shape}")
-        super().__init__(hi - lo)
+        super().__init__(hi - lo, z_max=z_max)
         self.lower: FloatArray = frozen(lo)
-        self.z_max: FloatArray = frozen(np.broadcast_to(as_float_array("z_max", z_max), lo.shape).astype(float))
         self.gamma, self.vectorized = gamma, bool(vectorized)
+        self.static = bool(getattr(gamma, "static", True))
+
+    def evaluate(self, t: float, x: FloatArray, z: FloatArray) -> FloatArray:
+        """γ̃ at time t and state x (z = H x): γ's own ``evaluate`` for members that depend on them."""
+        if self.static:
+            return self(z)
+        z_ = self._z(z)
+        member: Any = self.gamma  # not static, so a catalogue member with its own evaluate(t, x, z)
+        return np.asarray(member.evaluate(t, x, z_), dtype=np.float64) - self.lower * z_
 
     def __call__(self, z: ArrayLike) -> FloatArray:
         z_ = self._z(z)

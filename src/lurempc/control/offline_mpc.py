@@ -11,11 +11,12 @@ from types import MappingProxyType
 import numpy as np
 
 from .._validation import FloatArray, require_type
+from ..ellipsoid import Ellipsoid
 from ..errors import OutsideRegionError
 from ..lookup import LookupTable, bisect_index
-from .base import ControlLaw, SampleTime, as_state, check_sample_time
+from .base import ControlLaw, QuadraticSwitch, SampleTime, as_state, check_sample_time
 
-__all__ = ["OfflineMPC", "EXIT_RTOL"]
+__all__ = ["OfflineMPC", "EXIT_RTOL", "table_switch"]
 
 EXIT_RTOL = 1e-6
 """In continuous mode, leaving E_j by more than this relative margin (possible only for a
@@ -83,28 +84,14 @@ class OfflineMPC:
         self.certified_for = (table.system, table.constraints)
         self._n, self._N = table.system.n, table.n_ellipsoids
         self._levels: list[float] = table.levels.tolist()
+        self._ellipsoids = tuple(Ellipsoid(table.P[j], float(table.alpha[j])) for j in range(self._N))
         self._laws = tuple(tuple(self._make_law(j, restarted) for j in range(self._N)) for restarted in (False, True))
         self._index = 0
 
     def _make_law(self, j: int, restarted: bool) -> ControlLaw:
-        info = MappingProxyType({"index": j, "fallback": False, "restarted": restarted})
-        switch = None
-        if self._sample_time is None:
-            P_j, a_j = np.array(self.table.P[j]), float(self.table.alpha[j])
-            if j < self._N - 1:
-                P_next, a_next = np.array(self.table.P[j + 1]), float(self.table.alpha[j + 1])
-
-                def switch(
-                    x: FloatArray, P: FloatArray = P_next, a: float = a_next, Pj: FloatArray = P_j, aj: float = a_j
-                ) -> float:
-                    # enters E_{j+1}, or leaves E_j (impossible for γ in the sector)
-                    return min(float(x @ P @ x) / a - 1.0, 1.0 + EXIT_RTOL - float(x @ Pj @ x) / aj)
-            else:
-
-                def switch(x: FloatArray, Pj: FloatArray = P_j, aj: float = a_j) -> float:
-                    return 1.0 + EXIT_RTOL - float(x @ Pj @ x) / aj
-
-        return ControlLaw(gain=self.table.K[j], switch=switch, info=info)
+        info = MappingProxyType({"index": j, "fallback": False, "restarted": restarted, "certified": True})
+        switch = None if self._sample_time is not None else table_switch(self.table, j)
+        return ControlLaw(gain=self.table.K[j], switch=switch, info=info, certificate=self._ellipsoids[j])
 
     @property
     def sample_time(self) -> SampleTime:
@@ -131,8 +118,9 @@ class OfflineMPC:
         Returns
         -------
         ControlLaw
-            ``gain`` K_j, ``switch`` (continuous mode, j < N−1), and
-            ``info = {'index': j, 'fallback': False, 'restarted': bool}``.
+            ``gain`` K_j, ``switch`` (continuous mode: a :class:`QuadraticSwitch`, see
+            :func:`table_switch`), ``certificate`` E_j, and
+            ``info = {'index': j, 'fallback': False, 'restarted': bool, 'certified': True}``.
 
         Raises
         ------
@@ -162,3 +150,19 @@ class OfflineMPC:
 
     def __repr__(self) -> str:
         return f"OfflineMPC(N={self._N}, sample_time={self._sample_time})"
+
+
+def table_switch(table: LookupTable, j: int) -> QuadraticSwitch:
+    """The switch of law j in continuous mode: g(x) = min(xᵀP_{j+1}x/α_{j+1} − 1, 1 + EXIT_RTOL − xᵀP_jx/α_j).
+
+    It crosses 0 from above when x enters E_{j+1} (none for j = N−1) or leaves E_j by
+    more than EXIT_RTOL (impossible for γ in the sector).
+    """
+    exit_j = (np.array(table.P[j]), float(table.alpha[j]), -1.0, 1.0 + EXIT_RTOL)
+    terms = (
+        [exit_j]
+        if j == table.n_ellipsoids - 1
+        else [(np.array(table.P[j + 1]), float(table.alpha[j + 1]), 1.0, -1.0), exit_j]
+    )
+    P, alpha, sign, offset = zip(*terms, strict=True)
+    return QuadraticSwitch(P=np.stack(P), alpha=np.array(alpha), sign=np.array(sign), offset=np.array(offset))
