@@ -38,6 +38,9 @@ nav:
       - Sections and equations in the library: paper.md
       - The reproduction of Sec. 8: reproduction.md
       - summary.json: summary-schema.md
+  - Robustness campaigns:
+      - Campaigns on Dask: campaigns.md
+      - summary.json of a campaign: campaign-summary-schema.md
   - Deploying the offline controller in C: deploy-c.md
   - Command line: cli.md
   - API reference:
@@ -47,6 +50,7 @@ nav:
       - Designs: api/designs.md
       - Controllers: api/controllers.md
       - Simulation: api/simulation.md
+      - Campaigns: api/campaigns.md
       - Plots: api/plots.md
       - Storage and export: api/storage.md
       - Errors and warnings: api/errors.md

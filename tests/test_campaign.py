@@ -20,7 +20,7 @@ import pytest
 import lurempc as lm
 from lurempc.campaign import read_campaign
 from lurempc.campaign._markdown import report_markdown
-from lurempc.campaign._plant import load_campaign_plant
+from lurempc.campaign._plant import campaign_plant
 from lurempc.errors import OutputError
 
 distributed = pytest.importorskip("distributed")
@@ -45,10 +45,20 @@ def client():
         yield c
 
 
+REPLAY_ATOL = 1e-6
+"""A replay (simulate, checks on the output grid) against a record of the batch engine (continuous
+time): J(T) and x(T) to the integration tolerance (rtol 1e-8 over 0.4 s; Switching, whose jumps
+simulate integrates across, is not among FAMILIES)."""
+
+GRID_GAP = 1e-3
+"""Continuous-time worst constraint minus its value on the output grid (max_step = 0.4/250 s)."""
+
+
 @pytest.fixture(scope="module")
 def plant():
-    p = load_campaign_plant("arm")
-    return dataclasses.replace(p, settings=dataclasses.replace(p.settings, n_ellipsoids=4))
+    p = campaign_plant("arm")
+    off = dataclasses.replace(p.controllers.offline, n_ellipsoids=4)
+    return dataclasses.replace(p, controllers=dataclasses.replace(p.controllers, offline=off))
 
 
 def small(plant, out, **kw):
@@ -108,9 +118,20 @@ def test_the_report_is_written(forty):
 def test_a_replay_reproduces_its_record(forty):
     row = forty.records.sort_values("worst_constraint").iloc[-1]
     again = lm.replay(row, forty.folder)
-    for key in ("worst_constraint", "max_level", "J_final", "final_state_norm", "steps", "lyapunov_increase"):
-        assert again.record[key] == row[key], key
+    assert row["engine"] == "batch" and again.record["engine"] == "simulate"
+    for key in ("J_final", "final_state_norm", *(f"xT_{k}" for k in range(4))):
+        assert again.record[key] == pytest.approx(row[key], rel=0, abs=REPLAY_ATOL), key
+    assert again.record["steps"] == row["steps"] and again.record["exited"] == row["exited"]
+    assert 0.0 <= row["worst_constraint"] - again.record["worst_constraint"] <= GRID_GAP
     assert again.trajectory.t[-1] == pytest.approx(0.4)
+
+
+def test_a_campaign_of_the_reference_engine_replays_exactly(plant, client, tmp_path):
+    res = small(plant, tmp_path / "s", controllers=("offline",), runs=3, engine="simulate", client=client)
+    row = res.records.iloc[2]
+    again = lm.replay(row, res.folder).record
+    for key in ("worst_constraint", "max_level", "J_final", "final_state_norm", "steps", "lyapunov_increase"):
+        assert again[key] == row[key], key
 
 
 def test_resume_recomputes_only_the_missing_runs_and_equals_an_uninterrupted_campaign(plant, client, tmp_path):

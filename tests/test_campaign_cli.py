@@ -5,11 +5,16 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+import lurempc.examples
 from lurempc.cli import main
 from lurempc.cli._campaign import parse_runs
+
+ARM = str(Path(lurempc.examples.__file__).parent / "arm.toml")
+"""The shipped plant file of the robot arm (what ``lurempc examples arm`` writes)."""
 
 
 def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str]:
@@ -20,7 +25,7 @@ def run_cli(*args: str, timeout: float = 600) -> subprocess.CompletedProcess[str
 
 def test_a_small_campaign_runs_end_to_end(tmp_path, capsys):
     out = tmp_path / "c"
-    args = ["arm", "--controllers", "linear", "--runs", "3", "--t-final", "0.3", "--families", "tanh,upper_edge"]
+    args = [ARM, "--controllers", "linear", "--runs", "3", "--t-final", "0.3", "--families", "tanh,upper_edge"]
     done = run_cli(*args, "--workers", "1", "--out", str(out), "--json", "--no-progress")
     assert done.returncode == 0, done.stderr
     summary = json.loads(done.stdout)
@@ -29,7 +34,7 @@ def test_a_small_campaign_runs_end_to_end(tmp_path, capsys):
     assert {"campaign.json", "design-linear.json", "part-00000.parquet", "summary.json", "report.md"} <= {
         p.name for p in out.iterdir()
     }
-    assert "lurempc campaign arm --controllers linear --runs 3" in (out / "report.md").read_text()
+    assert f"lurempc campaign {ARM} --controllers linear --runs 3" in (out / "report.md").read_text()
     assert main(["campaign", *args, "--seed", "5", "--resume", "--out", str(out)]) == 1  # other settings
     assert "other settings (seed differ)" in capsys.readouterr().err
 
@@ -38,14 +43,14 @@ def test_an_existing_campaign_needs_resume(tmp_path, capsys):
     out = tmp_path / "c"
     out.mkdir()
     (out / "mine.txt").write_text("not lurempc's")
-    assert main(["campaign", "arm", "--out", str(out), "--runs", "2", "--no-progress"]) == 1
+    assert main(["campaign", ARM, "--out", str(out), "--runs", "2", "--no-progress"]) == 1
     assert "lurempc did not create" in capsys.readouterr().err
 
 
 def test_a_missing_plant_file_is_one_line(tmp_path, capsys):
     assert main(["campaign", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "c"), "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "PlantFileError" in err and "no such plant file" in err and "arm" in err
+    assert "PlantFileError" in err and "nope.toml" in err
 
 
 @pytest.mark.parametrize(
@@ -56,11 +61,12 @@ def test_a_missing_plant_file_is_one_line(tmp_path, capsys):
         ["--runs", "0"],
         ["--jitter", "0.5"],
         ["--starts", "corners"],
+        ["--engine", "euler"],
     ],
 )
 def test_usage_errors_exit_2(argv, tmp_path):
     with pytest.raises(SystemExit) as exc:
-        main(["campaign", "arm", "--out", str(tmp_path / "c"), *argv])
+        main(["campaign", ARM, "--out", str(tmp_path / "c"), *argv])
     assert exc.value.code == 2
 
 

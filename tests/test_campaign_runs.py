@@ -17,10 +17,12 @@ import lurempc as lm
 from lurempc.campaign import FAMILIES
 from lurempc.campaign._api import build_spec
 from lurempc.campaign._designs import CampaignDesigns, compute_designs
-from lurempc.campaign._members import InForceAdversary, build_member, draw_member, valid_families
-from lurempc.campaign._plant import CampaignPlant, load_campaign_plant
-from lurempc.campaign._runner import EXIT_TOL, VIOLATION_TOL, Context, Witness, run_recorded
+from lurempc.campaign._members import build_member, draw_member, valid_families
+from lurempc.campaign._plant import campaign_plant
+from lurempc.campaign._runner import EXIT_TOL, VIOLATION_TOL, Context, batch_records, run_recorded, run_with_simulate
 from lurempc.campaign._spec import draw_start, jittered_instants, run_specs
+from lurempc.io import NonlinearitySpec, PlantFile, QIHSettings
+from lurempc.io.plant_file import SimulationSettings
 
 BOUNDARY_RTOL = 1e-12
 """A boundary start lies on ∂E to rounding: |xᵀPx/α − 1| ≤ this (a few ulps of the Cholesky solve)."""
@@ -28,11 +30,24 @@ BOUNDARY_RTOL = 1e-12
 SECTOR_POINTS = 2001
 """Grid of check_sector for the drawn members."""
 
+ENGINE_ATOL = 1e-7
+"""J(T) and x(T) of the two engines agree to this: both take RK45's steps at rtol 1e-8, atol 1e-10,
+and differ by rounding (~1e-14) or, where an accept/reject decision flips at a kink of γ, by
+~1e-8 (benchmarks/README.md, ``fastsim_speed.py``)."""
+
+GRID_GAP = 1e-3
+"""The batch engine's worst constraint (continuous time) exceeds simulate's (the output grid of
+max_step = 0.005 s) by at most this: O(h²·|ẍ|) between two grid points on the arm."""
+
+
+def with_offline_table(plant: PlantFile, n_ellipsoids: int) -> PlantFile:
+    off = dataclasses.replace(plant.controllers.offline, n_ellipsoids=n_ellipsoids)
+    return dataclasses.replace(plant, controllers=dataclasses.replace(plant.controllers, offline=off))
+
 
 @pytest.fixture(scope="module")
-def plant() -> CampaignPlant:
-    p = load_campaign_plant("arm")
-    return dataclasses.replace(p, settings=dataclasses.replace(p.settings, n_ellipsoids=4))
+def plant() -> PlantFile:
+    return with_offline_table(campaign_plant("arm"), 4)
 
 
 @pytest.fixture(scope="module")
@@ -60,11 +75,15 @@ def options(**kw):
     return base | kw
 
 
-def spec_for(controller, x0, member, *, t_final=0.6, sample_times=None):
+def member(kind, **parameters):
+    return {"kind": kind, "parameters": parameters}
+
+
+def spec_for(controller, x0, member, *, t_final=0.6, sample_times=None, engine="simulate", run=0):
     return {
-        "run": 0, "controller": controller, "index": 0, "seed": 0, "family": member["kind"], "nonlinearity": member,
-        "start": "points", "x0": list(map(float, x0)), "sample_times": sample_times, "t_final": t_final,
-        "max_step": 0.005, "rtol": 1e-8, "atol": 1e-10, "engine": "simulate",
+        "run": run, "controller": controller, "index": run, "seed": 0, "family": member["kind"],
+        "nonlinearity": member, "start": "points", "x0": list(map(float, x0)), "sample_times": sample_times,
+        "t_final": t_final, "max_step": 0.005, "rtol": 1e-8, "atol": 1e-10, "engine": engine,
     }  # fmt: skip
 
 
@@ -120,38 +139,44 @@ def test_jittered_instants_are_increasing_and_near_the_grid():
 @pytest.mark.parametrize("kind", [f for f in FAMILIES if f not in ("switching", "worst_case")])
 def test_drawn_members_lie_in_the_plants_sector(kind, plant):
     z = np.full(1, 2.0)
-    desc = draw_member(kind, np.random.default_rng(5), plant.system, z)
-    gamma = build_member(desc, plant.system)
+    desc = draw_member(kind, np.random.default_rng(5), plant.system.p, z)
+    gamma = build_member(desc, plant)
     result = lm.check_sector(gamma, plant.system.beta, z_range=(-10.0, 10.0), n_points=SECTOR_POINTS, check=False)
     assert result.ok, (kind, result)
     assert json.loads(json.dumps(desc)) == desc  # JSON-ready, so a run can be replayed
 
 
+def scalar_plant(beta, **system):
+    sys_ = lm.LureSystem([[0.0]], [[1.0]], [[1.0]], [[1.0]], beta=beta, **system)
+    sim = SimulationSettings([0.1], 1.0, NonlinearitySpec("lower_edge"))
+    return PlantFile("scalar", sys_, lm.Constraints.box(1, 1, x_max=1.0), [[1.0]], [[1.0]], sim)
+
+
 def test_identity_minus_sin_needs_the_range_on_a_narrow_sector():
-    narrow = lm.LureSystem([[0.0]], [[1.0]], [[1.0]], [[1.0]], beta=0.2)
-    ranged = lm.LureSystem([[0.0]], [[1.0]], [[1.0]], [[1.0]], beta=0.2, z_max=1.0)
+    narrow, ranged = scalar_plant(0.2), scalar_plant(0.2, z_max=1.0)
     assert "identity_minus_sin" not in valid_families(narrow)  # z - sin z has slopes up to 1.22
     assert "identity_minus_sin" in valid_families(ranged)  # on |z| <= 1: up to 1 - sin 1 = 0.159
     assert "sin_plus_identity" not in valid_families(ranged)
 
 
-def test_in_force_adversary_attacks_the_current_certificate(plant, designs):
-    witness = Witness(lm.OfflineMPC(designs.table), "offline")
-    gamma = InForceAdversary(plant.system, witness.adversary)
-    x = designs.table.ellipsoid(2).boundary_point([1.0, 0.3, 0.2, -0.1]) * 0.99
-    assert np.all(gamma.evaluate(0.0, x, plant.system.H @ x) == 0.0)  # before the first law: γ = 0
-    witness.reset()
-    witness.law(0.0, x)
-    j = witness.inner.index
-    expected = lm.WorstCase(plant.system, designs.table.P[j]).evaluate(0.0, x, plant.system.H @ x)
-    assert j == 2 and np.array_equal(gamma.evaluate(0.0, x, plant.system.H @ x), expected)
+def test_the_worst_case_attacks_the_certificate_in_force(plant, designs):
+    """The certified schemes meet InForceWorstCase; the QIH-NMPC the worst case of its terminal region."""
+    ctx = Context(plant, designs)
+    x0 = [0.1, 0.0, 0.0, 0.0]
+    gamma = ctx.member(spec_for("offline", x0, member("worst_case")))
+    assert isinstance(gamma, lm.InForceWorstCase)
+    qih = ctx.member(spec_for("qih", x0, member("worst_case")))
+    assert isinstance(qih, lm.WorstCase) and np.array_equal(qih.P, designs.terminal.P)
+    assert ctx.member(spec_for("linear", x0, member("tanh"))) is ctx.member(spec_for("robust", x0, member("tanh")))
 
 
+@pytest.mark.parametrize("engine", ["simulate", "batch"])
+@pytest.mark.parametrize("kind", ["upper_edge", "worst_case"])
 @pytest.mark.parametrize("controller", ["linear", "offline", "robust"])
-def test_members_of_the_sector_keep_every_guarantee(controller, plant, designs):
+def test_members_of_the_sector_keep_every_guarantee(controller, kind, engine, plant, designs):
     E = designs.start_ellipsoid(controller)
     x0 = E.boundary_point([1.0, 0.0, 0.4, 0.0])
-    rec = run_recorded(spec_for(controller, x0, {"kind": "upper_edge", "beta": [2.0]}), Context(plant, designs))
+    rec = run_recorded(spec_for(controller, x0, member(kind), engine=engine), Context(plant, designs))
     assert rec["outcome"] == "ok", rec["error"]
     assert not rec["violated"] and rec["worst_constraint"] <= 1.0 + VIOLATION_TOL
     assert not rec["exited"] and rec["max_level"] <= 1.0 + EXIT_TOL
@@ -159,21 +184,25 @@ def test_members_of_the_sector_keep_every_guarantee(controller, plant, designs):
     assert rec["uncertified_steps"] == 0
 
 
+@pytest.mark.parametrize("engine", ["simulate", "batch"])
 @pytest.mark.parametrize("controller", ["linear", "offline", "robust"])
-def test_a_plant_outside_the_sector_is_caught(controller, plant, designs):
-    """γ = 20 z is ten times the certified slope β = 2: the Lyapunov value must rise."""
+def test_a_plant_outside_the_sector_is_caught(controller, engine, plant, designs):
+    """γ = 20 z (a saturation far beyond the state's reach) is ten times the certified slope β = 2."""
     E = designs.start_ellipsoid(controller)
     x0 = E.boundary_point([1.0, 0.0, 0.4, 0.0])
-    rec = run_recorded(spec_for(controller, x0, {"kind": "upper_edge", "beta": [20.0]}), Context(plant, designs))
+    steep = member("saturation", beta=[20.0], limit=[100.0])
+    with pytest.warns(lm.SectorWarning):
+        rec = run_recorded(spec_for(controller, x0, steep, engine=engine), Context(plant, designs))
     assert rec["outcome"] == "ok", rec["error"]
     assert rec["lyapunov_increases"] > 0 and rec["lyapunov_increase"] > 0.0
     if controller != "linear":  # the linear law's ellipsoid happens to hold here; the tables' do not
         assert rec["exited"] and rec["max_level"] > 1.0 + EXIT_TOL
 
 
-def test_a_failing_run_is_a_record_with_its_error(plant, designs):
+@pytest.mark.parametrize("engine", ["simulate", "batch"])
+def test_a_failing_run_is_a_record_with_its_error(engine, plant, designs):
     x0 = 1.5 * designs.linear.ellipsoid.boundary_point([1.0, 0.0, 0.0, 0.0])
-    rec = run_recorded(spec_for("linear", x0, {"kind": "tanh", "beta": [2.0]}), Context(plant, designs))
+    rec = run_recorded(spec_for("linear", x0, member("tanh"), engine=engine), Context(plant, designs))
     assert rec["outcome"] == "error" and rec["error_type"] == "OutsideRegionError"
     assert "outside the law's certified ellipsoid" in rec["error"]
     assert rec["x0_0"] == x0[0] and json.loads(rec["spec"])["x0"] == list(x0)
@@ -182,18 +211,37 @@ def test_a_failing_run_is_a_record_with_its_error(plant, designs):
 def test_jittered_robust_nmpc_applies_the_given_instants(plant, designs):
     instants = jittered_instants(np.random.default_rng(2), 0.125, 0.6, 0.2)
     x0 = designs.terminal.ellipsoid.boundary_point([1.0, 0.0, 0.0, 0.0]) * 0.9
-    rec = run_recorded(spec_for("robust", x0, {"kind": "tanh", "beta": [2.0]}, sample_times=instants),
+    rec = run_recorded(spec_for("robust", x0, member("tanh"), sample_times=instants, engine="batch"),
                        Context(plant, designs))  # fmt: skip
     assert rec["outcome"] == "ok" and rec["steps"] == len(instants)
 
 
 def test_the_qih_baseline_is_run_but_not_judged(plant, designs):
     """The QIH-NMPC certifies nothing against another γ: no level, no exit, no uncertified steps."""
-    short = dataclasses.replace(plant, settings=dataclasses.replace(plant.settings, qih_horizon=0.25))
+    qih = QIHSettings(horizon=0.25, sample_time=0.025)
+    short = dataclasses.replace(plant, controllers=dataclasses.replace(plant.controllers, qih=qih))
     x0 = 0.5 * designs.terminal.ellipsoid.boundary_point([1.0, 0.0, 0.0, 0.0])
-    spec = spec_for("qih", x0, {"kind": "sin_plus_identity", "beta": [2.0]}, t_final=0.1)
+    spec = spec_for("qih", x0, member("sin_plus_identity"), t_final=0.1, engine="batch")
     rec = run_recorded(spec, Context(short, designs))
     assert rec["outcome"] == "ok", rec["error"]
     assert rec["steps"] == 4  # t_final / qih_sample_time
     assert rec["exited"] is None and rec["lyapunov_increases"] is None and rec["uncertified_steps"] is None
     assert np.isnan(rec["max_level"]) and not rec["violated"]
+
+
+@pytest.mark.parametrize("controller", ["linear", "offline", "robust"])
+def test_the_batch_engine_agrees_with_simulate(controller, plant, designs):
+    """The same runs through simulate_batch together and through simulate one by one."""
+    E, ctx = designs.start_ellipsoid(controller), Context(plant, designs)
+    kinds = [member("saturation", limit=[0.3]), member("worst_case"), member("random_smooth", seed=4, gain=6.0)]
+    starts = [E.boundary_point(d) for d in ([1.0, 0.0, 0.4, 0.0], [0.2, -1.0, 0.0, 0.5], [-0.5, 0.3, 1.0, 0.0])]
+    specs = [spec_for(controller, x0, m, run=k) for k, (x0, m) in enumerate(zip(starts, kinds, strict=True))]
+    fast = batch_records([s | {"engine": "batch"} for s in specs], ctx)
+    for ref, rec in zip((run_with_simulate(s, ctx) for s in specs), fast, strict=True):
+        assert rec["outcome"] == ref["outcome"] == "ok"
+        assert rec["J_final"] == pytest.approx(ref["J_final"], rel=0, abs=ENGINE_ATOL)
+        assert np.allclose([rec[f"xT_{k}"] for k in range(4)], [ref[f"xT_{k}"] for k in range(4)], rtol=0,
+                           atol=ENGINE_ATOL)  # fmt: skip
+        assert (rec["steps"], rec["events"], rec["fallbacks"]) == (ref["steps"], ref["events"], ref["fallbacks"])
+        assert ref["worst_constraint"] - 1e-9 <= rec["worst_constraint"] <= ref["worst_constraint"] + GRID_GAP
+        assert rec["max_level"] == pytest.approx(ref["max_level"], abs=GRID_GAP)

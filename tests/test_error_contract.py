@@ -505,7 +505,46 @@ CASES = [
     ),
 ]
 
+CASES += [
+    (
+        "campaign",
+        "plant of the wrong type",
+        lambda: lm.campaign(42, out="never-written"),
+        lm.ArgumentTypeError,
+        "plant must be",
+    ),
+    (
+        "campaign",
+        "no runs",
+        lambda: lm.campaign("arm", out="never-written", runs=0),
+        lm.ArgumentError,
+        "runs >= 1",
+    ),
+    (
+        "campaign",
+        "engine unknown",
+        lambda: lm.campaign("arm", out="never-written", engine="euler"),
+        lm.ArgumentError,
+        "engine must be one of",
+    ),
+    (
+        "read_campaign",
+        "folder of the wrong type",
+        lambda: lm.read_campaign(3),
+        lm.ArgumentTypeError,
+        "folder must be",
+    ),
+    (
+        "replay",
+        "record without its spec",
+        lambda: lm.replay({"run": 0}, "never-read"),
+        lm.FileFormatError,
+        "'spec'",
+    ),
+]
+
 EXEMPT = {
+    "CampaignResult": "a result record of campaign",
     "Controller": "a Protocol: it has no arguments to check",
     "QIHPlan": "a record the controller builds, not user input",
     "SectorCheck": "a result record of check_sector",

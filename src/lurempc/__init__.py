@@ -11,7 +11,7 @@ closed loop with :func:`simulate` on a plant with any γ of the sector.
 from . import examples, io, nonlinearities
 from ._fastsim import RunRecord
 from ._version import __version__
-from .campaign import CampaignPlant, CampaignResult, campaign, read_campaign, replay
+from .campaign import CampaignResult, campaign, read_campaign, replay
 from .certify import Certificate
 from .constraints import Constraints
 from .control import QIHNMPC, ControlLaw, Controller, LinearFeedback, OfflineMPC, QIHPlan, QuadraticSwitch, RobustMPC
@@ -92,7 +92,6 @@ __all__ = [
     "campaign",
     "read_campaign",
     "replay",
-    "CampaignPlant",
     "CampaignResult",
     "ArgumentError",
     "ArgumentTypeError",

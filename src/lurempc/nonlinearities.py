@@ -295,6 +295,23 @@ class Tanh(SectorNonlinearity):
         return b * ca.tanh(z)
 
 
+def _clip_stack(cls: type, members: Sequence[SectorNonlinearity], key: str, *, dead: bool) -> MemberStack:
+    """Saturations (``key="limit"``) or dead zones (``"width"``) stacked per member: one clip serves every level."""
+    ms = _check_members(cls, members)
+    beta, level = np.stack([m.beta for m in ms]), np.stack([getattr(m, key) for m in ms])
+
+    def select(pos: Any) -> RowEvaluator:
+        b_, l_ = beta[pos], level[pos]
+
+        def evaluate(t: FloatArray, x: FloatArray, z: FloatArray) -> FloatArray:
+            clipped = np.clip(z, -l_, l_)
+            return b_ * (z - clipped) if dead else b_ * clipped  # as __call__, row by row
+
+        return evaluate
+
+    return MemberStack(ms, select)
+
+
 class Saturation(SectorNonlinearity):
     """γ(z) = β sat(z) = β clip(z, −limit, limit), in the sector [0, β].
 
@@ -320,6 +337,15 @@ class Saturation(SectorNonlinearity):
 
     def __call__(self, z: ArrayLike) -> FloatArray:
         return self.beta * np.clip(self._z(z), -self.limit, self.limit)
+
+    def stack_key(self) -> Hashable:
+        """Saturations with the same p stack, whatever their slopes and levels."""
+        return (Saturation, self.p)
+
+    @classmethod
+    def stack(cls, members: Sequence[SectorNonlinearity]) -> MemberStack:
+        """Slopes and levels stacked per member (one evaluation for every row)."""
+        return _clip_stack(cls, members, "limit", dead=False)
 
     def symbolic(self, z: Any) -> Any:
         ca, b = self._casadi(z)
@@ -353,6 +379,15 @@ class DeadZone(SectorNonlinearity):
     def __call__(self, z: ArrayLike) -> FloatArray:
         z_ = self._z(z)
         return self.beta * (z_ - np.clip(z_, -self.width, self.width))
+
+    def stack_key(self) -> Hashable:
+        """Dead zones with the same p stack, whatever their slopes and widths."""
+        return (DeadZone, self.p)
+
+    @classmethod
+    def stack(cls, members: Sequence[SectorNonlinearity]) -> MemberStack:
+        """Slopes and widths stacked per member (one evaluation for every row)."""
+        return _clip_stack(cls, members, "width", dead=True)
 
     def symbolic(self, z: Any) -> Any:
         ca, b = self._casadi(z)

@@ -1,7 +1,7 @@
 """Robustness campaigns: many closed loops on Dask distributed, results in Parquet, a report.
 
 :func:`campaign` runs the product of controllers × initial states × true nonlinearities
-(every member of the catalogue :mod:`lurempc.nonlinearities` in the plant's sector,
+on a plant file (:mod:`lurempc.io`; every member of its catalogue in the plant's sector,
 seeded random and switching members, the worst case of the certificate in force, the
 sector's edges) and records, per run, the worst constraint value, the exit from the
 certified ellipsoid, the increase of the certificate's Lyapunov value, ‖x(T)‖, J(T),
@@ -12,23 +12,20 @@ run from its record; :func:`read_campaign` reads a campaign's folder. See
 
 from ._api import DEFAULT_BATCH_SIZE, CampaignResult, Replay, campaign, replay
 from ._members import FAMILIES
-from ._plant import CampaignPlant, ControllerSettings, load_campaign_plant
-from ._spec import CERTIFIED, CONTROLLERS, STARTS, CampaignSpec
+from ._spec import CERTIFIED, CONTROLLERS, ENGINES, STARTS, CampaignSpec
 from ._store import read_campaign
 
 __all__ = [
     "campaign",
     "replay",
     "read_campaign",
-    "load_campaign_plant",
     "CampaignResult",
     "CampaignSpec",
-    "CampaignPlant",
-    "ControllerSettings",
     "Replay",
     "FAMILIES",
     "CONTROLLERS",
     "CERTIFIED",
     "STARTS",
+    "ENGINES",
     "DEFAULT_BATCH_SIZE",
 ]

@@ -18,16 +18,17 @@ from .._files import OutputFolder
 from .._logging import LOGGER
 from .._validation import as_bool, as_float_array, as_integer, nonnegative_scalar, positive_scalar
 from ..errors import ArgumentError, FileFormatError
+from ..io.plant_file import PlantFile
 from ..trajectory import Trajectory
 from ._dask import cluster_client, default_workers, run_tasks
 from ._designs import CampaignDesigns, compute_designs, document_key
 from ._figures import cost_figure, worst_constraint_figure, worst_runs_figure
 from ._markdown import report_markdown
 from ._members import valid_families
-from ._plant import CampaignPlant, check_plant_values, load_campaign_plant
+from ._plant import campaign_plant, plant_from_text, plant_text
 from ._progress import RunProgress
-from ._runner import RUNNERS, Certificate, Context, measure, simulate_run
-from ._spec import MAX_JITTER, STARTS, CampaignSpec, batch_ranges, check_runs, run_specs
+from ._runner import Certificate, Context, measure, simulate_run
+from ._spec import ENGINES, MAX_JITTER, STARTS, CampaignSpec, batch_ranges, check_runs, robust_period, run_specs
 from ._store import (
     finished_batches,
     load_designs,
@@ -46,8 +47,9 @@ if TYPE_CHECKING:
 
 __all__ = ["campaign", "replay", "CampaignResult", "Replay", "DEFAULT_BATCH_SIZE", "GRID_POINTS", "FIGURE_FILES"]
 
-DEFAULT_BATCH_SIZE = 20
-"""Runs per task: tens of runs, so that the scheduler's overhead (ms per task) stays small."""
+DEFAULT_BATCH_SIZE = 100
+"""Runs per task: enough that the scheduler's overhead (ms per task) stays small and that the
+``batch`` engine's vectorised steps pay (:data:`~lurempc.simulate.BATCH_BREAK_EVEN` is ~8 runs)."""
 
 GRID_POINTS = 250
 """Default fine grid: the integrator's step is at most t_final / GRID_POINTS (0.01 s on the arm)."""
@@ -61,12 +63,12 @@ FIGURE_FILES = {
 
 @dataclass(frozen=True, eq=False)
 class Replay:
-    """A run recomputed from its record: the new record, the trajectory and the certificates of its steps."""
+    """A run recomputed from its record by :func:`~lurempc.simulate`: the new record, the trajectory and
+    the certificate in force at each of its controller calls."""
 
     record: dict[str, Any]
     trajectory: Trajectory
     certificates: list[Certificate]
-    compute_times: list[float]
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,8 +103,8 @@ class CampaignResult:
         return replay(record, self.folder)
 
 
-def _families(plant: CampaignPlant, families: Sequence[str] | None) -> tuple[str, ...]:
-    valid = valid_families(plant.system)
+def _families(plant: PlantFile, families: Sequence[str] | None) -> tuple[str, ...]:
+    valid = valid_families(plant)
     if families is None:
         return valid
     out = tuple(families)
@@ -140,24 +142,27 @@ def _starts(starts: Sequence[str] | None, directions: tuple, points: tuple) -> t
     return out
 
 
-def build_spec(plant: CampaignPlant, options: Mapping[str, Any]) -> CampaignSpec:
+def build_spec(plant: PlantFile, options: Mapping[str, Any]) -> CampaignSpec:
     """The campaign's settings from the arguments of :func:`campaign`, each checked."""
     n = plant.system.n
-    t_final = plant.t_final if options["t_final"] is None else positive_scalar("t_final", options["t_final"])
+    t_final = plant.simulation.t_final if options["t_final"] is None else positive_scalar("t_final", options["t_final"])
     max_step = (
         t_final / GRID_POINTS if options["max_step"] is None else positive_scalar("max_step", options["max_step"])
     )
     directions = _vectors("directions", options["directions"], n)
-    if options["directions"] is None and np.any(plant.x0 != 0.0):
-        directions = (tuple(float(v) for v in plant.x0),)
+    x0 = plant.simulation.x0
+    if options["directions"] is None and np.any(x0 != 0.0):
+        directions = (tuple(float(v) for v in x0),)
     points = _vectors("points", options["points"], n)
     jitter = nonnegative_scalar("jitter", options["jitter"])
     if jitter >= MAX_JITTER:
         raise ArgumentError(f"jitter must be < {MAX_JITTER} (a fraction of the sampling period), got {jitter}")
-    if options["engine"] not in RUNNERS:
-        raise ArgumentError(f"engine must be one of {sorted(RUNNERS)}, got {options['engine']!r}")
+    if options["engine"] not in ENGINES:
+        raise ArgumentError(f"engine must be one of {list(ENGINES)}, got {options['engine']!r}")
+    if jitter > 0.0 and "robust" in options["controllers"]:
+        robust_period(plant)
     return CampaignSpec(
-        plant=json.loads(json.dumps(plant.document(), allow_nan=False)),
+        plant=plant_text(plant),
         runs=check_runs(options["runs"], tuple(options["controllers"])),
         families=_families(plant, options["families"]),
         starts=_starts(options["starts"], directions, points),
@@ -191,7 +196,7 @@ def campaign(
     batch_size: int = DEFAULT_BATCH_SIZE,
     rtol: float = 1e-8,
     atol: float = 1e-10,
-    engine: str = "simulate",
+    engine: str = "batch",
     client: Any = None,
     scheduler_address: str | None = None,
     workers: int | None = None,
@@ -216,8 +221,11 @@ def campaign(
 
     Parameters
     ----------
-    plant : str, path, FlexibleLinkArm or CampaignPlant
-        ``"arm"`` (the robot arm of Sec. 8, default), a plant file, or a plant.
+    plant : str, path or PlantFile
+        ``"arm"`` (the shipped robot arm of Sec. 8, default), the path of a plant file
+        (docs/plant-file.md), or a :class:`~lurempc.io.PlantFile`. The designs, the
+        controllers' settings (``[controllers.<name>]``), t_final, the default direction
+        (``simulation.x0``) and the QIH-NMPC's model (``simulation.nonlinearity``) are the file's.
     out : str or Path
         Output folder (new, empty, or a campaign folder to resume).
     controllers : sequence of {"linear", "offline", "robust", "qih"}
@@ -242,11 +250,13 @@ def campaign(
     jitter : float
         Sampling-time jitter of the robust NMPC as a fraction of its period (< 0.5).
     batch_size : int
-        Runs per task and per Parquet part (default 20).
+        Runs per task and per Parquet part (default 100).
     rtol, atol : float
         Integrator tolerances.
-    engine : str
-        The simulator of each run (``"simulate"``).
+    engine : {"batch", "simulate"}
+        ``"batch"`` (default): the runs of the linear, offline and robust laws of a task
+        together through :func:`~lurempc.simulate_batch`, checks in continuous time;
+        ``"simulate"``: every run through :func:`~lurempc.simulate`, checks on the output grid.
     client : distributed.Client, optional
         Run on this client's cluster (it is not closed).
     scheduler_address : str, optional
@@ -280,8 +290,7 @@ def campaign(
     ArgumentError
         For invalid arguments (the message names the argument).
     """
-    p = load_campaign_plant(plant)
-    check_plant_values(p)
+    p = campaign_plant(plant)
     options = {
         "controllers": controllers, "runs": runs, "seed": seed, "families": families, "starts": starts,
         "directions": directions, "points": points, "t_final": t_final, "max_step": max_step, "jitter": jitter,
@@ -317,7 +326,7 @@ def campaign(
     return CampaignResult(folder.path, spec, frame, summary, files, int(call["runs_computed"]))
 
 
-def _designs(folder: OutputFolder, plant: CampaignPlant, spec: CampaignSpec, existing: bool) -> CampaignDesigns:
+def _designs(folder: OutputFolder, plant: PlantFile, spec: CampaignSpec, existing: bool) -> CampaignDesigns:
     """The stored designs of a resumed campaign, else (or where missing) new ones, saved in the folder."""
     stored = load_designs(folder.path, plant) if existing else CampaignDesigns()
     needed = {
@@ -336,7 +345,7 @@ def _designs(folder: OutputFolder, plant: CampaignPlant, spec: CampaignSpec, exi
 def _execute(
     folder: OutputFolder,
     spec: CampaignSpec,
-    plant: CampaignPlant,
+    plant: PlantFile,
     designs: CampaignDesigns,
     pending: list[tuple[int, range]],
     progress: bool,
@@ -378,16 +387,10 @@ def _execute(
             raise
 
 
-def _write_report(
-    folder: OutputFolder,
-    frame: pd.DataFrame,
-    spec: CampaignSpec,
-    plant: CampaignPlant,
-    designs: CampaignDesigns,
-    summary: dict[str, Any],
-    fmt: str,
-) -> dict[str, Path]:
-    """summary.json, report.md and the figures (the five worst runs replayed on this machine)."""
+def draw_figures(
+    frame: pd.DataFrame, controllers: Sequence[str], plant: PlantFile, designs: CampaignDesigns, fmt: str = "png"
+) -> dict[str, bytes]:
+    """The report's figures from the records (the five worst runs replayed with :func:`~lurempc.simulate`)."""
     ctx = Context(plant, designs)
     replays: list[tuple[dict[str, Any], Trajectory, list[Certificate]]] = []
     for row in worst_runs(frame).to_dict("records"):
@@ -396,11 +399,33 @@ def _write_report(
         replays.append(
             ({**{str(k): v for k, v in row.items()}, "spec_obj": run_spec}, output.trajectory, output.certificates)
         )
-    figures = {
-        "worst_constraint": worst_constraint_figure(frame, spec.controllers, fmt),
-        "cost": cost_figure(frame, spec.controllers, fmt),
+    return {
+        "worst_constraint": worst_constraint_figure(frame, controllers, fmt),
+        "cost": cost_figure(frame, controllers, fmt),
         "worst_runs": worst_runs_figure(replays, plant.constraints, fmt),
     }
+
+
+def campaign_figures(folder: str | Path, fmt: str = "png") -> dict[str, bytes]:
+    """:func:`draw_figures` of a campaign's folder (its records, plant and designs, verified again)."""
+    path = Path(folder)
+    doc = read_spec_document(path)
+    plant = plant_from_text(doc["plant"], source=f"{path}: the campaign's plant")
+    controllers = tuple(doc["runs"])
+    return draw_figures(read_campaign(path), controllers, plant, load_designs(path, plant), fmt)
+
+
+def _write_report(
+    folder: OutputFolder,
+    frame: pd.DataFrame,
+    spec: CampaignSpec,
+    plant: PlantFile,
+    designs: CampaignDesigns,
+    summary: dict[str, Any],
+    fmt: str,
+) -> dict[str, Path]:
+    """summary.json, report.md and the figures."""
+    figures = draw_figures(frame, spec.controllers, plant, designs, fmt)
     files = {k: folder.write_bytes(f"{FIGURE_FILES[k]}.{fmt}", data) for k, data in figures.items()}
     files["summary"] = folder.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
     names = {k: p.name for k, p in files.items()}
@@ -422,8 +447,10 @@ def replay(record: Any, folder: str | Path) -> Replay:
     Returns
     -------
     Replay
-        The recomputed record (equal to the stored one up to the timing columns), the
-        trajectory, and the certificate in force at each step.
+        The recomputed record (its ``engine`` is ``"simulate"``: for a campaign of that
+        engine equal to the stored one up to the timing columns; for one of the ``batch``
+        engine equal to the integration tolerance, its checks on the output grid instead of
+        in continuous time), the trajectory, and the certificate in force at each step.
 
     Raises
     ------
@@ -435,11 +462,9 @@ def replay(record: Any, folder: str | Path) -> Replay:
     text = record.get("spec") if hasattr(record, "get") else None
     if not isinstance(text, str) or not text:
         raise FileFormatError("the record has no 'spec' column: pass a row of lurempc.campaign.read_campaign")
-    spec = json.loads(text)
+    spec = json.loads(text) | {"engine": "simulate"}
     path = Path(folder)
-    plant = CampaignPlant.from_document(read_spec_document(path)["plant"], source=str(path))
+    plant = plant_from_text(read_spec_document(path)["plant"], source=f"{path}: the campaign's plant")
     ctx = Context(plant, load_designs(path, plant))
     output = simulate_run(spec, ctx)
-    return Replay(
-        measure(spec, output, plant.constraints), output.trajectory, output.certificates, output.compute_times
-    )
+    return Replay(measure(spec, output, plant.constraints), output.trajectory, output.certificates)

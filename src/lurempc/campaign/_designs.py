@@ -14,13 +14,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..design.linear import design_linear_feedback
-from ..design.offline import design_offline_table
 from ..design.result import FeedbackDesign
-from ..design.terminal import design_terminal_region
 from ..ellipsoid import Ellipsoid
+from ..io.plant_file import PlantFile
+from ..io.workflow import design_plant
 from ..lookup import LookupTable
-from ._plant import CampaignPlant
 
 __all__ = ["CampaignDesigns", "compute_designs", "DESIGN_FILES", "document_key"]
 
@@ -81,27 +79,21 @@ class CampaignDesigns:
         raise KeyError(f"no design for the controller {controller!r}")
 
 
-def compute_designs(plant: CampaignPlant, controllers: Sequence[str], *, progress: bool = False) -> CampaignDesigns:
-    """Theorem 1, Algorithm 1 and Theorem 2 for the controllers that need them (each verified)."""
-    s, c, cfg = plant.system, plant.constraints, plant.settings
-    linear = design_linear_feedback(s, c, tau=cfg.tau) if "linear" in controllers else None
-    table = None
-    if "offline" in controllers:
-        table = design_offline_table(
-            s,
-            c,
-            plant.Q,
-            plant.R,
-            tau=cfg.tau,
-            n_ellipsoids=cfg.n_ellipsoids,
-            direction=plant.x0 if any(plant.x0 != 0.0) else None,
-            alpha_max=cfg.alpha_max,
-            progress=progress,
-        )
+def compute_designs(plant: PlantFile, controllers: Sequence[str], *, progress: bool = False) -> CampaignDesigns:
+    """Theorem 1, Algorithm 1 and Theorem 2 for the controllers that need them (each verified).
+
+    With the plant file's settings (:func:`~lurempc.io.design_plant`, as ``lurempc design``).
+    """
+    linear = design_plant(plant, "linear") if "linear" in controllers else None
+    table = design_plant(plant, "offline", progress=progress) if "offline" in controllers else None
     terminal = None
     if "robust" in controllers or "qih" in controllers:
-        terminal = design_terminal_region(s, c, plant.Q, plant.R, tau=cfg.tau, alpha_max=cfg.alpha_max)
-    return CampaignDesigns(linear=linear, table=table, terminal=terminal)
+        terminal = design_plant(plant, "terminal", progress=progress)
+    return CampaignDesigns(
+        linear=linear,  # type: ignore[arg-type]
+        table=table,  # type: ignore[arg-type]
+        terminal=terminal,  # type: ignore[arg-type]
+    )
 
 
 def document_key(doc: Any) -> str:

@@ -40,12 +40,18 @@ def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], comm
     """The report: what ran, the verdict for the certified schemes, one table per controller, the figures."""
     camp, tol = summary["campaign"], summary["tolerances"]
     command = command or camp.get("command")
+    where = (
+        "in continuous time (simulate_batch's interpolant of each step)"
+        if camp["engine"] == "batch"
+        else f"on a grid of at most {camp['max_step']:g} s"
+    )
     lines = [
         f"# Robustness campaign on the plant `{camp['plant']}`",
         "",
         f"{camp['total_runs']} closed loops of {camp['t_final']:g} s (seed {camp['seed']}, engine "
-        f"`{camp['engine']}`, constraints evaluated on a grid of at most {camp['max_step']:g} s and at every "
-        "controller call). Initial states: " + ", ".join(camp["starts"]) + " (in each controller's certified "
+        f"`{camp['engine']}`, constraints evaluated {where} and at every controller call). Initial states: "
+        + ", ".join(camp["starts"])
+        + " (in each controller's certified "
         "ellipsoid); true nonlinearities: "
         + ", ".join(FAMILY_LABELS.get(f, f) for f in camp["families"])
         + "."
@@ -60,7 +66,7 @@ def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], comm
         lines += [
             f"**Certified schemes (Theorem 1, Algorithms 1-2, Theorem 3): the guarantees {verdict} in every run** "
             f"(a violation is a row value above 1 + {tol['violation']:g}, an exit a level x'Px/alpha above "
-            f"1 + {tol['exit']:g}, a Lyapunov increase a rise of x'Px/alpha between two grid points above "
+            f"1 + {tol['exit']:g}, a Lyapunov increase a rise of x'Px/alpha within one segment above "
             f"{tol['lyapunov_rtol']:g} times the level + {tol['lyapunov_atol']:g}).",
             "",
         ]

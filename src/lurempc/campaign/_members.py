@@ -1,48 +1,39 @@
-"""The true nonlinearities of a campaign: families of sector members, drawn from a seed (internal).
+"""The true nonlinearities of a campaign: members of the catalogue, drawn from a seed (internal).
 
-A member is described by a JSON-ready mapping ``{"kind": ..., "beta": [...], ...}`` that
-holds every parameter (so a run can be replayed from its record) and is rebuilt by
-:func:`build_member`. Every member lies in the plant's sector [0, β z] (eq. 1c) — on the
-whole line, or, for :class:`~lurempc.IdentityMinusSin`, on the plant's range
-``|z_i| ≤ z_max[i]``, which every certificate keeps (the rows of
-:meth:`~lurempc.LureSystem.range_rows`).
+A member is described by a JSON-ready mapping ``{"kind": ..., "parameters": {...}}``: a
+``kind`` of the catalogue of plant files (:data:`lurempc.io.NONLINEARITIES`,
+docs/plant-file.md) with the parameters drawn for the run, so a run can be replayed from
+its record; :func:`build_member` builds it with the plant file's own
+:meth:`~lurempc.io.PlantFile.nonlinearity`. Every member lies in the plant's sector
+[0, β z] (eq. 1c): on the whole line, or, for ``identity_minus_sin``, on the plant's
+range ``|z_i| ≤ z_max[i]``, which every certificate keeps.
 
-The family ``worst_case`` is the adversary of the certificate *currently in force*: at
-each instant it is :class:`~lurempc.WorstCase` for the ellipsoid that the controller
-applies at that moment (Theorem 1's E, the offline table's E_j, the robust NMPC's E_k),
-so it maximises d/dt xᵀPx for the very P whose decrease the controller relies on.
+The family ``worst_case`` is the adversary of the certificate *currently in force*,
+:class:`~lurempc.InForceWorstCase`: at each instant the worst case of the ellipsoid the
+controller applies at that moment (Theorem 1's E, the offline table's E_j, the robust
+NMPC's E_k), so it maximises d/dt xᵀPx for the very P whose decrease the controller
+relies on. The QIH-NMPC's laws carry no certificate; its runs meet the worst case of its
+terminal region (:class:`~lurempc.WorstCase` of that P).
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import ArgumentError
-from ..nonlinearities import (
-    DeadZone,
-    IdentityMinusSin,
-    LowerEdge,
-    RandomSmooth,
-    Saturation,
-    SectorNonlinearity,
-    SinPlusIdentity,
-    Switching,
-    Tanh,
-    UpperEdge,
-    WorstCase,
-)
-from ..system import LureSystem
+from ..io.catalogue import NONLINEARITIES
+from ..io.plant_file import NonlinearitySpec, PlantFile
+from ..nonlinearities import IdentityMinusSin, InForceWorstCase, SectorNonlinearity
 
 __all__ = [
     "FAMILIES",
     "FAMILY_LABELS",
     "SWITCHING_PERIODS",
     "FRACTION_RANGE",
-    "InForceAdversary",
     "valid_families",
     "draw_member",
     "build_member",
@@ -90,34 +81,36 @@ SECTOR_SLACK = 1e-12
 """A catalogue member's β may exceed the plant's by this relative amount (rounding of its formula)."""
 
 
-def valid_families(system: LureSystem) -> tuple[str, ...]:
+def valid_families(plant: PlantFile) -> tuple[str, ...]:
     """The families whose members lie in the plant's sector (on its range, where it has one).
 
-    ``sin_plus_identity`` (slope up to 2) needs β ≥ 2; ``identity_minus_sin`` on the range
-    z_max needs β ≥ 1 − sin ẑ/ẑ; the other families are scaled to the plant's β.
+    ``sin_plus_identity`` (slope up to 2) needs an upper slope ≥ 2; ``identity_minus_sin``
+    on the range z_max needs one ≥ 1 − sin ẑ/ẑ; the function members (γ(z)/z ≥ 0) need a
+    lower slope ≤ 0; the sector's own members (edges, switching, worst case) always lie in it.
 
     Examples
     --------
-    >>> narrow = LureSystem([[0.0]], [[1.0]], [[1.0]], [[1.0]], beta=1.5)  # z - sin z needs 1.22, sin z + z 2
-    >>> valid_families(narrow)[:3]
-    ('identity_minus_sin', 'tanh', 'saturation')
+    >>> from lurempc.examples import shipped
+    >>> valid_families(shipped.plant_file("arm"))[:3]
+    ('sin_plus_identity', 'identity_minus_sin', 'tanh')
     """
-    beta = system.beta
+    lower, upper = plant.sector
+    limit = upper * (1.0 + SECTOR_SLACK)
     out = []
     for kind in FAMILIES:
-        if kind == "sin_plus_identity" and np.any(2.0 > beta * (1.0 + SECTOR_SLACK)):
+        if not NONLINEARITIES[kind].edge and np.any(lower > 0.0):
             continue
-        if kind == "identity_minus_sin" and np.any(_ims(system).beta > beta * (1.0 + SECTOR_SLACK)):
+        if kind == "sin_plus_identity" and np.any(2.0 > limit):
+            continue
+        if kind == "identity_minus_sin" and np.any(
+            IdentityMinusSin(z_max=plant.system.z_max, p=plant.system.p).beta > limit
+        ):
             continue
         out.append(kind)
     return tuple(out)
 
 
-def _ims(system: LureSystem) -> IdentityMinusSin:
-    return IdentityMinusSin(z_max=system.z_max, p=system.p)
-
-
-def draw_member(kind: str, rng: np.random.Generator, system: LureSystem, z_scale: np.ndarray) -> dict[str, Any]:
+def draw_member(kind: str, rng: np.random.Generator, p: int, z_scale: np.ndarray) -> dict[str, Any]:
     """The description of one member of ``kind``, its parameters drawn from ``rng``.
 
     Parameters
@@ -126,103 +119,56 @@ def draw_member(kind: str, rng: np.random.Generator, system: LureSystem, z_scale
         One of :data:`FAMILIES`.
     rng : numpy.random.Generator
         The run's generator for its nonlinearity (from the campaign seed and the run index).
-    system : LureSystem
-        Supplies β and the range.
+    p : int
+        The number of nonlinearities of the plant.
     z_scale : ndarray, shape (p,)
         The largest |z_i| = |(Hx)_i| on the start ellipsoid: the scale of a saturation
         limit and a dead-zone width.
     """
-    p = system.p
-    beta = [float(b) for b in system.beta]
-    desc: dict[str, Any] = {"kind": kind, "beta": beta}
-    if kind == "identity_minus_sin":
-        desc["z_max"] = [None if math.isinf(z) else float(z) for z in system.z_max]
-    elif kind in ("saturation", "dead_zone"):
+    params: dict[str, Any] = {}
+    if kind in ("saturation", "dead_zone"):
         frac = rng.uniform(*FRACTION_RANGE, size=p)
-        desc["limit" if kind == "saturation" else "width"] = (frac * z_scale).tolist()
+        params["limit" if kind == "saturation" else "width"] = (frac * z_scale).tolist()
     elif kind == "random_smooth":
-        desc["seed"] = int(rng.integers(0, 2**31 - 1))
-        desc["gain"] = float(rng.uniform(*RANDOM_SMOOTH_GAINS))
+        params["seed"] = int(rng.integers(0, 2**31 - 1))
+        params["gain"] = float(rng.uniform(*RANDOM_SMOOTH_GAINS))
     elif kind == "switching":
         lo, hi = SWITCHING_PERIODS
-        desc["period"] = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
-        desc["start"] = ["upper" if s else "lower" for s in rng.uniform(size=p) < 0.5]
+        params["period"] = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+        params["start"] = ["upper" if s else "lower" for s in rng.uniform(size=p) < 0.5]
     elif kind not in FAMILIES:
         raise ArgumentError(f"unknown nonlinearity family {kind!r}; expected one of {FAMILIES}")
-    return desc
-
-
-class InForceAdversary:
-    """The worst case of the certificate in force: :class:`~lurempc.WorstCase` of the current P.
-
-    Parameters
-    ----------
-    system : LureSystem
-    current : callable
-        Returns the :class:`~lurempc.WorstCase` of the (P, α) that the controller applies
-        now, or None before its first law (then γ = 0, a member of the sector).
-    """
-
-    static = False
-
-    def __init__(self, system: LureSystem, current: Callable[[], WorstCase | None]) -> None:
-        self._p, self._current = system.p, current
-        self.beta = system.beta
-
-    def evaluate(self, t: float, x: Any, z: Any) -> np.ndarray:
-        """γ maximising d/dt xᵀPx for the P in force at this instant (a vertex of the sector)."""
-        adversary = self._current()
-        return np.zeros(self._p) if adversary is None else adversary.evaluate(t, x, z)
-
-    def __repr__(self) -> str:
-        return "InForceAdversary(WorstCase of the certificate in force)"
+    return {"kind": kind, "parameters": params}
 
 
 def build_member(
-    desc: Mapping[str, Any],
-    system: LureSystem,
-    current: Callable[[], WorstCase | None] | None = None,
-) -> SectorNonlinearity | InForceAdversary:
-    """The nonlinearity described by ``desc`` (see :func:`draw_member`).
+    desc: Mapping[str, Any], plant: PlantFile, *, P: ArrayLike | None = None
+) -> SectorNonlinearity | InForceWorstCase:
+    """The nonlinearity described by ``desc`` (see :func:`draw_member`) for the plant.
 
-    ``current`` is needed by ``worst_case``: the adversary of the certificate in force
-    (see :class:`InForceAdversary`).
+    ``worst_case`` is :class:`~lurempc.InForceWorstCase` (the adversary of the
+    certificate in force), or the catalogue's :class:`~lurempc.WorstCase` of ``P`` when
+    ``P`` is given (the QIH-NMPC's terminal region).
     """
-    kind, beta = desc["kind"], np.asarray(desc["beta"], dtype=float)
-    makers: dict[str, Callable[[], Any]] = {
-        "sin_plus_identity": lambda: SinPlusIdentity(system.p),
-        "identity_minus_sin": lambda: IdentityMinusSin(
-            z_max=[math.inf if z is None else z for z in desc["z_max"]], p=system.p
-        ),
-        "tanh": lambda: Tanh(beta),
-        "saturation": lambda: Saturation(beta, limit=desc["limit"]),
-        "dead_zone": lambda: DeadZone(beta, width=desc["width"]),
-        "lower_edge": lambda: LowerEdge(beta),
-        "upper_edge": lambda: UpperEdge(beta),
-        "random_smooth": lambda: RandomSmooth(beta, seed=desc["seed"], gain=desc["gain"]),
-        "switching": lambda: Switching(beta, period=desc["period"], start=desc["start"]),
-    }
-    if kind == "worst_case":
-        if current is None:
-            raise ArgumentError("the worst_case member needs the controller's certificate in force")
-        return InForceAdversary(system, current)
-    if kind not in makers:
+    kind = desc["kind"]
+    if kind == "worst_case" and P is None:
+        return InForceWorstCase(plant.system)
+    if kind not in FAMILIES:
         raise ArgumentError(f"unknown nonlinearity kind {kind!r}; expected one of {FAMILIES}")
-    member: SectorNonlinearity = makers[kind]()
-    return member
+    return plant.nonlinearity(NonlinearitySpec(kind, desc.get("parameters", {})), P=P)
 
 
 def member_label(desc: Mapping[str, Any]) -> str:
     """A short human-readable name of a member, e.g. ``switching (period 0.12 s)``."""
-    kind = desc["kind"]
+    kind, par = desc["kind"], desc.get("parameters", {})
     if kind == "switching":
-        return f"switching (period {desc['period']:.3g} s)"
+        return f"switching (period {par['period']:.3g} s)"
     if kind == "saturation":
-        return f"saturation (limit {', '.join(f'{v:.3g}' for v in desc['limit'])})"
+        return f"saturation (limit {', '.join(f'{v:.3g}' for v in par['limit'])})"
     if kind == "dead_zone":
-        return f"dead zone (width {', '.join(f'{v:.3g}' for v in desc['width'])})"
+        return f"dead zone (width {', '.join(f'{v:.3g}' for v in par['width'])})"
     if kind == "random_smooth":
-        return f"random smooth (seed {desc['seed']})"
+        return f"random smooth (seed {par['seed']})"
     if kind == "worst_case":
         return "worst case of the certificate in force"
     return FAMILY_LABELS.get(str(kind), str(kind))

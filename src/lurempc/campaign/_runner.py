@@ -2,13 +2,21 @@
 
 :func:`run_batch` is the Dask task: a pure function of the campaign's payload (the plant
 and the designs as documents, scattered once) and a list of run specifications, so a
-retried task gives the same records. Each run goes through :func:`run_recorded`, which
-calls the engine of the run (:data:`RUNNERS`, the seam where a faster simulator plugs
-in: a function of one run specification and the worker's :class:`Context` that returns
-the run's record) and turns any exception into a record that carries its type and message.
+retried task gives the same records. Two engines (:data:`~lurempc.campaign._spec.ENGINES`):
 
-The record's checks (:func:`measure`), with the certificate *in force* on each segment
-between two controller calls (Theorem 1's E; the table's E_j; the robust NMPC's E_k):
+* ``batch`` (the default): the runs of the gain-scheduled laws (linear, offline, robust)
+  of a task go through :func:`~lurempc.simulate_batch` together (:func:`batch_records`),
+  which keeps its records in continuous time during the integration (:class:`~lurempc.RunRecord`);
+  the QIH-NMPC's runs, and every run of a batch that cannot start, go one by one;
+* ``simulate`` (the reference): each run goes through :func:`~lurempc.simulate`
+  (:func:`simulate_run`) and :func:`measure` judges its trajectory.
+
+Either way an exception of a run becomes a record that carries its type and message
+(:func:`failed_record`); it never stops the task.
+
+The checks, with the certificate *in force* on each segment between two controller calls
+(Theorem 1's E; the table's E_j; the robust NMPC's E_k). With ``simulate`` on the output
+grid (``max_step``); with ``batch`` in continuous time (the cubic interpolant of each step):
 
 * ``worst_constraint``: max over the output grid (``max_step``) and the rows of
   c_iᵀx + d_iᵀu; ``worst_constraint_events`` the same at the controller's instants;
@@ -19,29 +27,31 @@ between two controller calls (Theorem 1's E; the table's E_j; the robust NMPC's 
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from .._fastsim.api import EXIT_TOL
+from .._fastsim.records import LYAPUNOV_ATOL, LYAPUNOV_RTOL
 from .._validation import FloatArray
 from ..constraints import Constraints
-from ..control.base import ControlLaw, Controller
-from ..control.linear import LinearFeedback
-from ..control.offline_mpc import OfflineMPC
+from ..control.base import ControlLaw, Controller, certificate_in_force
 from ..control.robust_mpc import RobustMPC
 from ..errors import SimulationError
-from ..nonlinearities import WorstCase
-from ..simulate import simulate
+from ..io.plant_file import PlantFile
+from ..io.workflow import plant_controller, theorem2_tau
+from ..simulate import RunRecord, simulate, simulate_batch
 from ..trajectory import Trajectory
 from ._designs import CampaignDesigns
 from ._members import build_member
-from ._plant import CampaignPlant
+from ._plant import plant_from_text
 from ._spec import CERTIFIED
 
 __all__ = [
@@ -49,6 +59,7 @@ __all__ = [
     "EXIT_TOL",
     "LYAPUNOV_RTOL",
     "LYAPUNOV_ATOL",
+    "BATCHED",
     "RUNNERS",
     "TIMING_COLUMNS",
     "Certificate",
@@ -57,6 +68,7 @@ __all__ = [
     "Witness",
     "run_batch",
     "run_recorded",
+    "batch_records",
     "simulate_run",
     "measure",
     "level_series",
@@ -70,43 +82,30 @@ VIOLATION_TOL = 1e-6
 """A row value above 1 + VIOLATION_TOL is a violation. The integrator's tolerances
 (rtol 1e-8, atol 1e-10) place the state to ~1e-8 relatively; the margin is 100 times that."""
 
-EXIT_TOL = 1e-7
-"""A level xᵀPx/α above 1 + EXIT_TOL is an exit from the certified ellipsoid. It lies above
-the certification's point tolerance (``certify.ROW_TOL`` = 1e-9) and the integrator's
-relative error (~1e-8), and below the offline NMPC's exit event (``OfflineMPC.EXIT_RTOL``
-= 1e-6), so a state that leaves E_j is counted before the look-up restarts."""
-
-LYAPUNOV_RTOL = 1e-6
-LYAPUNOV_ATOL = 1e-9
-"""An increase of xᵀPx/α between two grid points larger than LYAPUNOV_RTOL times the level
-plus LYAPUNOV_ATOL counts (the integrator's rtol 1e-8 and atol 1e-10 with a margin of 100)."""
+BATCHED = ("linear", "offline", "robust")
+"""The controllers whose runs the ``batch`` engine simulates together (gain-scheduled laws)."""
 
 TIMING_COLUMNS = ("compute_median_ms", "compute_max_ms", "wall_time_s")
 """The columns that measure this machine, not the closed loop: they differ between two runs of a record."""
+
+MEMBER_CACHE = 1000
+"""Members a worker keeps for reuse (the parameterless ones recur; the drawn ones rarely do)."""
 
 Certificate = tuple[FloatArray, float] | None
 
 
 class Witness:
-    """A controller wrapped so that the certificate in force is known at every instant.
+    """A controller wrapped so that the certificate in force at each of its laws is recorded.
 
-    After each ``law`` call it records the (P, α) the controller applies (None for the
-    QIH-NMPC's steps, which certify nothing against another γ) and the time of the
-    controller's own call (without this bookkeeping); :meth:`adversary` is the
-    :class:`~lurempc.WorstCase` of the P in force, built when first asked.
+    After each ``law`` call it records the (P, α) of the law
+    (:func:`~lurempc.control.base.certificate_in_force`); None for the QIH-NMPC, whose
+    steps certify nothing against another γ.
     """
 
-    def __init__(self, controller: Controller, kind: str, terminal: Certificate = None) -> None:
-        self.inner, self.kind, self._terminal = controller, kind, terminal
+    def __init__(self, controller: Controller, kind: str) -> None:
+        self.inner, self.kind = controller, kind
         self.certified_for = getattr(controller, "certified_for", None)
-        self._system = None if self.certified_for is None else self.certified_for[0]
-        self.reset_records()
-
-    def reset_records(self) -> None:
         self.certificates: list[Certificate] = []
-        self.compute_times: list[float] = []
-        self._in_force: Certificate = None
-        self._adversary: WorstCase | None = None
 
     @property
     def sample_time(self) -> Any:
@@ -114,54 +113,30 @@ class Witness:
 
     def reset(self) -> None:
         self.inner.reset()
-        self.reset_records()
+        self.certificates = []
 
     def law(self, t: float, x: FloatArray) -> ControlLaw:
-        t0 = time.perf_counter()
         law = self.inner.law(t, x)
-        self.compute_times.append(time.perf_counter() - t0)
-        cert = self._certificate()
-        self.certificates.append(cert if self.kind in CERTIFIED else None)
-        if cert is None or self._in_force is None or cert[0] is not self._in_force[0]:
-            self._in_force, self._adversary = cert, None
+        self.certificates.append(certificate_in_force(law) if self.kind in CERTIFIED else None)
         return law
-
-    def adversary(self) -> WorstCase | None:
-        """The worst case of the certificate in force (None before the first law)."""
-        if self._adversary is None and self._in_force is not None and self._system is not None:
-            self._adversary = WorstCase(self._system, self._in_force[0])
-        return self._adversary
-
-    def _certificate(self) -> Certificate:
-        c = self.inner
-        if isinstance(c, LinearFeedback):
-            return None if c.region is None else (c.region.P, c.region.alpha)
-        if isinstance(c, OfflineMPC):
-            j = c.index
-            return c.table.P[j], float(c.table.alpha[j])
-        if isinstance(c, RobustMPC):
-            E = c.ellipsoid
-            return None if E is None else (E.P, E.alpha)
-        return self._terminal  # QIH-NMPC: its terminal region, attacked but not judged
 
 
 @dataclass(frozen=True, eq=False)
 class RunOutput:
-    """What an engine returns for one run: the trajectory, the certificate in force and the
-    controller's own compute time at each controller call."""
+    """What :func:`simulate_run` returns: the trajectory and the certificate in force at each controller call."""
 
     trajectory: Trajectory
     certificates: list[Certificate]
-    compute_times: list[float]
 
 
 @dataclass(eq=False)
 class Context:
     """What a worker keeps between the runs of a campaign: the plant, the designs, built controllers."""
 
-    plant: CampaignPlant
+    plant: PlantFile
     designs: CampaignDesigns
     controllers: dict[Any, Controller] = field(default_factory=dict)
+    members: dict[str, Any] = field(default_factory=dict)
 
     def controller(self, kind: str, sample_times: list[float] | None) -> Controller:
         """The controller of a run (built once per worker thread and reset before each run)."""
@@ -169,36 +144,48 @@ class Context:
         if key not in self.controllers:
             if sample_times is not None:  # jittered instants: one controller per run
                 self.controllers = {k: v for k, v in self.controllers.items() if k[1] is None}
-            self.controllers[key] = self._build(kind, sample_times)
+            self.controllers[key] = self.build(kind, sample_times)
         return self.controllers[key]
 
-    def _build(self, kind: str, sample_times: list[float] | None) -> Controller:
-        p, d, cfg = self.plant, self.designs, self.plant.settings
-        if kind == "linear" and d.linear is not None:
-            return LinearFeedback.from_design(d.linear)
-        if kind == "offline" and d.table is not None:
-            return OfflineMPC(d.table)
-        if kind == "robust":
-            T = cfg.robust_sample_time if sample_times is None else sample_times
-            return RobustMPC(p.system, p.constraints, p.Q, p.R, tau=cfg.tau, sample_time=T)
-        if kind == "qih" and d.terminal is not None:
-            from ..control.qih_nmpc import QIHNMPC
-
-            return QIHNMPC(
-                p.system,
-                p.model_member(),
-                p.constraints,
-                p.Q,
-                p.R,
-                d.terminal,
-                horizon=cfg.qih_horizon,
-                sample_time=cfg.qih_sample_time,
+    def build(self, kind: str, sample_times: list[float] | None = None) -> Controller:
+        """A new controller ``kind`` with the plant file's settings (:func:`~lurempc.io.plant_controller`)."""
+        p, d = self.plant, self.designs
+        if kind == "robust" and sample_times is not None:
+            rb = p.controllers.robust
+            tau = theorem2_tau(p, "robust")
+            return RobustMPC(
+                p.system, p.constraints, p.Q, p.R, tau=tau, sample_time=sample_times, alpha_floor=rb.alpha_floor
             )
-        raise SimulationError(f"the campaign has no design for the controller {kind!r}")
+        design = {"linear": d.linear, "offline": d.table, "qih": d.terminal}.get(kind)
+        if kind != "robust" and design is None:
+            raise SimulationError(f"the campaign has no design for the controller {kind!r}")
+        return plant_controller(p, kind, design=design)
 
-    def terminal(self) -> Certificate:
+    def run_controller(self, spec: Mapping[str, Any]) -> Controller:
+        """A controller of its own for a run of a batch (:func:`~lurempc.simulate_batch` wants distinct ones)."""
+        kind, times = spec["controller"], spec["sample_times"]
+        if kind == "robust":
+            return self.build(kind, times)
+        return copy.copy(self.controller(kind, None))
+
+    def terminal(self) -> FloatArray | None:
+        """P of Theorem 2's region: the certificate the QIH-NMPC's worst case attacks."""
         t = self.designs.terminal
-        return None if t is None else (t.P, t.alpha)
+        return None if t is None else np.array(t.P)
+
+    def member(self, spec: Mapping[str, Any]) -> Any:
+        """The true γ of a run (the QIH-NMPC's worst case attacks its terminal region).
+
+        Runs with the same description share one object (a stateless member), so that
+        :func:`~lurempc.simulate_batch` evaluates them together.
+        """
+        qih = spec["controller"] == "qih"
+        key = json.dumps([spec["nonlinearity"], qih], sort_keys=True)
+        if key not in self.members:
+            if len(self.members) > MEMBER_CACHE:
+                self.members.clear()
+            self.members[key] = build_member(spec["nonlinearity"], self.plant, P=self.terminal() if qih else None)
+        return self.members[key]
 
 
 _LOCAL = threading.local()
@@ -209,40 +196,50 @@ def context(payload: Mapping[str, Any]) -> Context:
     cache: dict[str, Context] = getattr(_LOCAL, "contexts", {})
     key = payload["key"]
     if key not in cache:
-        plant = CampaignPlant.from_document(payload["plant"])
+        plant = plant_from_text(payload["plant"])
         cache = {key: Context(plant, CampaignDesigns.from_documents(payload["designs"]))}
         _LOCAL.contexts = cache
     return cache[key]
 
 
 def simulate_run(spec: Mapping[str, Any], ctx: Context) -> RunOutput:
-    """The closed loop of one run with :func:`~lurempc.simulate`."""
+    """The closed loop of one run with :func:`~lurempc.simulate` (the reference engine)."""
     p = ctx.plant
-    witness = Witness(ctx.controller(spec["controller"], spec["sample_times"]), spec["controller"], ctx.terminal())
-    gamma = build_member(spec["nonlinearity"], p.system, witness.adversary)
+    witness = Witness(ctx.controller(spec["controller"], spec["sample_times"]), spec["controller"])
     traj = simulate(
         p.system,
         witness,
         np.array(spec["x0"], dtype=float),
         spec["t_final"],
-        nonlinearity=gamma,
-        Q=p.Q,
-        R=p.R,
-        constraints=p.constraints,
-        rtol=spec["rtol"],
-        atol=spec["atol"],
-        max_step=spec["max_step"],
+        nonlinearity=ctx.member(spec),
+        **_settings(spec, p),
     )
-    return RunOutput(traj, witness.certificates, witness.compute_times)
+    return RunOutput(traj, witness.certificates)
+
+
+def _settings(spec: Mapping[str, Any], plant: PlantFile) -> dict[str, Any]:
+    """What both engines are given besides the runs: the cost, the constraints, the integrator's settings."""
+    keys = ("rtol", "atol", "max_step")
+    return {"Q": plant.Q, "R": plant.R, "constraints": plant.constraints} | {k: spec[k] for k in keys}
 
 
 def run_with_simulate(spec: Mapping[str, Any], ctx: Context) -> dict[str, Any]:
-    """The record of one run simulated by :func:`~lurempc.simulate` (the engine ``"simulate"``)."""
+    """The record of one run simulated by :func:`~lurempc.simulate`."""
     return measure(spec, simulate_run(spec, ctx), ctx.plant.constraints)
 
 
-RUNNERS: dict[str, Callable[[Mapping[str, Any], Context], dict[str, Any]]] = {"simulate": run_with_simulate}
-"""Engine name → the function that runs one specification and returns its record (the seam)."""
+def _batch_one(spec: Mapping[str, Any], ctx: Context) -> dict[str, Any]:
+    """A run of the ``batch`` engine on its own (the QIH-NMPC's, or one of a batch that could not start)."""
+    if spec["controller"] not in BATCHED:
+        return run_with_simulate(spec, ctx)
+    return batch_records([spec], ctx)[0]
+
+
+RUNNERS: dict[str, Callable[[Mapping[str, Any], Context], dict[str, Any]]] = {
+    "simulate": run_with_simulate,
+    "batch": _batch_one,
+}
+"""Engine name → the function that runs one specification alone and returns its record."""
 
 
 def base_record(spec: Mapping[str, Any]) -> dict[str, Any]:
@@ -300,65 +297,114 @@ def _levels(traj: Trajectory, certs: list[Certificate]) -> tuple[float, float, i
     return worst, (rise if math.isfinite(rise) else 0.0), count
 
 
-def _step_counts(traj: Trajectory, kind: str) -> int | None:
-    """Steps applied without a certificate at the measured state (None: the scheme certifies none)."""
-    if kind == "robust":
-        return sum(not bool(i.get("certified", True)) for i in traj.step_info)
-    if kind == "offline":
-        return sum(bool(i.get("restarted", False)) for i in traj.step_info)
-    if kind == "linear":
-        return 0
-    return None
+def _judged(rec: dict[str, Any], kind: str, worst: float, level: float, rises: int) -> dict[str, Any]:
+    """The verdicts of a record: violated, and for a certified scheme exited and its Lyapunov increases."""
+    certified = kind in CERTIFIED
+    rec["violated"] = bool(worst > 1.0 + VIOLATION_TOL)
+    rec["exited"] = bool(level > 1.0 + EXIT_TOL) if certified else None
+    rec["lyapunov_increases"] = rises if certified else None
+    return rec
+
+
+def _compute_ms(times: Any, rec: dict[str, Any]) -> None:
+    ms = 1e3 * np.asarray(times, dtype=float)
+    rec["compute_median_ms"] = float(np.median(ms)) if ms.size else math.nan
+    rec["compute_max_ms"] = float(ms.max()) if ms.size else math.nan
+
+
+def _final_state(rec: dict[str, Any], x: FloatArray) -> None:
+    for k, v in enumerate(x):
+        rec[f"xT_{k}"] = float(v)
+    rec["final_state_norm"] = float(np.linalg.norm(x))
 
 
 def measure(spec: Mapping[str, Any], output: RunOutput, constraints: Constraints) -> dict[str, Any]:
-    """The record of a finished run (see the module notes for the checks)."""
+    """The record of a run simulated by :func:`~lurempc.simulate` (see the module notes for the checks)."""
     rec = base_record(spec)
-    traj, certs = output.trajectory, output.certificates
+    traj, kind = output.trajectory, spec["controller"]
     values = constraints.values(traj.x, traj.u)  # (T, r)
     per_row = values.max(axis=0)
     segs = _segments(traj)
     ends = sorted({s.start for s in segs} | {s.stop - 1 for s in segs})
-    finite = bool(np.all(np.isfinite(traj.x)))
-    level, rise, rises = _levels(traj, certs)
-    kind = spec["controller"]
-    certified = kind in CERTIFIED
-    ms = 1e3 * np.asarray(output.compute_times)
+    level, rise, rises = _levels(traj, output.certificates)
+    certified_false = sum(i.get("certified") is False for i in traj.step_info)
     rec |= {
-        "outcome": "ok" if finite else "nan",
+        "outcome": "ok" if bool(np.all(np.isfinite(traj.x))) else "nan",
         "error_type": "",
         "error": "",
         "worst_constraint": float(per_row.max()),
         "worst_row": int(per_row.argmax()),
         "worst_constraint_events": float(values[ends].max()),
-        "violated": bool(per_row.max() > 1.0 + VIOLATION_TOL),
         "max_level": level,
-        "exited": bool(level > 1.0 + EXIT_TOL) if certified else None,
         "lyapunov_increase": rise,
-        "lyapunov_increases": rises if certified else None,
-        "final_state_norm": float(np.linalg.norm(traj.final_state)),
         "J_final": traj.final_cost,
         "steps": len(traj.law_times),
         "events": len(traj.event_times),
         "fallbacks": traj.fallbacks,
-        "uncertified_steps": _step_counts(traj, kind),
-        "compute_median_ms": float(np.median(ms)) if ms.size else math.nan,
-        "compute_max_ms": float(ms.max()) if ms.size else math.nan,
+        "uncertified_steps": certified_false if kind in CERTIFIED else None,
     }
-    return rec
+    _final_state(rec, traj.final_state)
+    _compute_ms(traj.compute_times, rec)
+    return _judged(rec, kind, rec["worst_constraint"], level, rises)
 
 
-def failed_record(spec: Mapping[str, Any], exc: BaseException) -> dict[str, Any]:
-    """The record of a run that raised: its type and message, no measurements."""
+def _from_run_record(spec: Mapping[str, Any], r: RunRecord) -> dict[str, Any]:
+    """The campaign's record of a :class:`~lurempc.RunRecord` (continuous-time checks)."""
+    if r.status != "ok":
+        return failed_record(spec, r.error_type or "SimulationError", f"{r.status}: {r.message}")
     rec = base_record(spec)
-    message = " ".join(str(exc).split())[:2000]
-    diverged = isinstance(exc, SimulationError) and ("not finite" in message or "diverged" in message)
-    rec |= {"outcome": "nan" if diverged else "error", "error_type": type(exc).__name__, "error": message}
+    kind = spec["controller"]
+    rec |= {
+        "outcome": "ok",
+        "error_type": "",
+        "error": "",
+        "worst_constraint": r.max_constraint,
+        "worst_row": r.worst_row,
+        "worst_constraint_events": r.max_constraint_at_laws,
+        "max_level": r.max_level,
+        "lyapunov_increase": r.max_rise,
+        "J_final": r.cost,
+        "steps": r.n_laws,
+        "events": r.n_events,
+        "fallbacks": r.fallbacks,
+        "uncertified_steps": r.uncertified_steps if kind in CERTIFIED else None,
+    }
+    _final_state(rec, r.x_final)
+    _compute_ms(r.compute_times, rec)
+    return _judged(rec, kind, r.max_constraint, r.max_level, r.rising_segments)
+
+
+def batch_records(specs: Sequence[Mapping[str, Any]], ctx: Context) -> list[dict[str, Any]]:
+    """The records of runs of one gain-scheduled controller, simulated together by :func:`~lurempc.simulate_batch`.
+
+    The runs share t_final and the tolerances (those of the campaign). An exception of a
+    run (its controller or γ) stops that run alone and is recorded.
+    """
+    p, first = ctx.plant, specs[0]
+    records = simulate_batch(
+        p.system,
+        [ctx.run_controller(s) for s in specs],
+        np.array([s["x0"] for s in specs], dtype=float),
+        first["t_final"],
+        [ctx.member(s) for s in specs],
+        **_settings(first, p),
+        on_error="record",
+    )
+    return [_from_run_record(s, r) for s, r in zip(specs, records, strict=True)]
+
+
+def failed_record(spec: Mapping[str, Any], error_type: str, message: str) -> dict[str, Any]:
+    """The record of a run that raised (or stopped early): its error's type and message, no measurements."""
+    rec = base_record(spec)
+    message = " ".join(message.split())[:2000]
+    diverged = error_type == "SimulationError" and ("not finite" in message or "diverged" in message)
+    diverged = diverged or message.startswith("nan:")
+    rec |= {"outcome": "nan" if diverged else "error", "error_type": error_type, "error": message}
     return rec
 
 
 def run_recorded(spec: Mapping[str, Any], ctx: Context) -> dict[str, Any]:
-    """The record of one run; an exception of the run becomes a record (it never stops the batch)."""
+    """The record of one run alone; an exception of the run becomes a record (it never stops the batch)."""
     t0 = time.perf_counter()
     try:
         runner = RUNNERS.get(spec["engine"])
@@ -366,21 +412,40 @@ def run_recorded(spec: Mapping[str, Any], ctx: Context) -> dict[str, Any]:
             raise SimulationError(f"unknown engine {spec['engine']!r}; this worker has {sorted(RUNNERS)}")
         rec = runner(spec, ctx)
     except Exception as exc:  # noqa: BLE001 - every failure of a run is data of the campaign
-        rec = failed_record(spec, exc)
+        rec = failed_record(spec, type(exc).__name__, str(exc))
     rec["wall_time_s"] = time.perf_counter() - t0
     return rec
 
 
+def _batched(runs: list[dict[str, Any]], ctx: Context) -> dict[int, dict[str, Any]]:
+    """The ``batch`` engine's records of a task's gain-scheduled runs, by run number (one call per controller)."""
+    out: dict[int, dict[str, Any]] = {}
+    for kind in BATCHED:
+        group = [s for s in runs if s["engine"] == "batch" and s["controller"] == kind]
+        if not group:
+            continue
+        t0 = time.perf_counter()
+        try:
+            records = batch_records(group, ctx)
+        except Exception:  # noqa: BLE001 - a batch that cannot start: its runs go one by one (and say why)
+            continue
+        share = (time.perf_counter() - t0) / len(group)
+        for rec in records:
+            out[rec["run"]] = rec | {"wall_time_s": share}
+    return out
+
+
 def run_batch(payload: Mapping[str, Any], runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The Dask task: the records of a batch of runs (a pure function of its arguments).
+    """The Dask task: the records of a batch of runs, in order (a pure function of its arguments).
 
     Parameters
     ----------
     payload : mapping
-        ``{"key": content hash, "plant": plant document, "designs": design documents}``,
+        ``{"key": content hash, "plant": plant file text, "designs": design documents}``,
         scattered to the workers once.
     runs : list of dict
         Run specifications (:func:`~lurempc.campaign._spec.run_specs`).
     """
     ctx = context(payload)
-    return [run_recorded(spec, ctx) for spec in runs]
+    together = _batched(runs, ctx)
+    return [together.get(spec["run"]) or run_recorded(spec, ctx) for spec in runs]

@@ -22,9 +22,9 @@ import numpy as np
 from .._validation import FloatArray
 from ..ellipsoid import Ellipsoid
 from ..errors import ArgumentError
+from ..io.plant_file import PlantFile
 from ._designs import CampaignDesigns
 from ._members import draw_member
-from ._plant import CampaignPlant
 
 __all__ = [
     "CONTROLLERS",
@@ -36,6 +36,7 @@ __all__ = [
     "MAX_JITTER",
     "CampaignSpec",
     "run_specs",
+    "robust_period",
     "batch_ranges",
     "draw_start",
     "jittered_instants",
@@ -53,8 +54,11 @@ STARTS = ("uniform", "boundary", "directions", "points")
 """Initial states: uniform in the start ellipsoid, uniform on its boundary, along given
 directions (at a uniform fraction of the way to the boundary), or given points."""
 
-ENGINES = ("simulate",)
-"""The simulators a run can use (:func:`~lurempc.simulate`)."""
+ENGINES = ("batch", "simulate")
+"""The simulators of a campaign: ``batch`` runs the gain-scheduled laws (linear, offline,
+robust) of a task together through :func:`~lurempc.simulate_batch` and the QIH-NMPC with
+:func:`~lurempc.simulate`; ``simulate`` (the reference) runs every run with
+:func:`~lurempc.simulate`."""
 
 SPEC_FORMAT = "lurempc.campaign"
 SPEC_VERSION = 1
@@ -71,8 +75,8 @@ class CampaignSpec:
 
     Attributes
     ----------
-    plant : dict
-        :meth:`CampaignPlant.document`.
+    plant : str
+        The plant file's text (:func:`~lurempc.io.dumps_plant`).
     runs : tuple of (str, int)
         (controller, number of runs), in the order the runs are numbered.
     families, starts : tuple of str
@@ -87,7 +91,7 @@ class CampaignSpec:
     engine : str
     """
 
-    plant: dict[str, Any]
+    plant: str
     runs: tuple[tuple[str, int], ...]
     families: tuple[str, ...]
     starts: tuple[str, ...]
@@ -100,7 +104,14 @@ class CampaignSpec:
     atol: float
     jitter: float
     batch_size: int
-    engine: str = "simulate"
+    engine: str = "batch"
+
+    @property
+    def plant_name(self) -> str:
+        """The plant file's ``name``."""
+        import tomllib
+
+        return str(tomllib.loads(self.plant)["name"])
 
     @property
     def total(self) -> int:
@@ -194,7 +205,18 @@ def jittered_instants(rng: np.random.Generator, period: float, t_final: float, j
     return [0.0, *(float(v) for v in t if v < t_final)]
 
 
-def run_specs(spec: CampaignSpec, plant: CampaignPlant, designs: CampaignDesigns, runs: range) -> list[dict[str, Any]]:
+def robust_period(plant: PlantFile) -> float:
+    """``controllers.robust.sample_time`` of the plant file (Theorem 3's period; needed to jitter it)."""
+    T = plant.controllers.robust.sample_time
+    if T is None:
+        raise ArgumentError(
+            f"{plant.source or plant.name}: controllers.robust.sample_time is not set: add sample_time = ... "
+            "to [controllers.robust]"
+        )
+    return float(T)
+
+
+def run_specs(spec: CampaignSpec, plant: PlantFile, designs: CampaignDesigns, runs: range) -> list[dict[str, Any]]:
     """The specification of each of the given runs (JSON-ready; a task's input)."""
     F, S = len(spec.families), len(spec.starts)
     ellipsoids: dict[str, Ellipsoid] = {}
@@ -205,12 +227,14 @@ def run_specs(spec: CampaignSpec, plant: CampaignPlant, designs: CampaignDesigns
             ellipsoids[c] = designs.start_ellipsoid(c)
         E = ellipsoids[c]
         family, start = spec.families[i % F], spec.starts[(i // F) % S]
-        member = draw_member(family, np.random.default_rng([spec.seed, i, 0]), plant.system, z_scale(plant.system.H, E))
+        member = draw_member(
+            family, np.random.default_rng([spec.seed, i, 0]), plant.system.p, z_scale(plant.system.H, E)
+        )
         x0 = draw_start(start, np.random.default_rng([spec.seed, i, 1]), E, i // (F * S), spec.directions, spec.points)
         instants = None
         if spec.jitter > 0.0 and c == "robust":
             instants = jittered_instants(
-                np.random.default_rng([spec.seed, i, 2]), plant.settings.robust_sample_time, spec.t_final, spec.jitter
+                np.random.default_rng([spec.seed, i, 2]), robust_period(plant), spec.t_final, spec.jitter
             )
         out.append(
             {

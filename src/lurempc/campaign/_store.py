@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import re
 from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
@@ -25,12 +26,13 @@ from typing import TYPE_CHECKING, Any
 from .. import _documents as docs
 from .._files import MANIFEST, OutputFolder
 from .._logging import LOGGER
+from .._validation import require_type
 from .._version import __version__
 from ..design.result import FeedbackDesign
 from ..errors import FileFormatError, OutputError
+from ..io.plant_file import PlantFile
 from ..lookup import LookupTable
 from ._designs import DESIGN_FILES, CampaignDesigns
-from ._plant import CampaignPlant
 from ._runner import TIMING_COLUMNS
 from ._spec import CampaignSpec
 
@@ -94,7 +96,8 @@ COLUMN_TYPES: dict[str, str] = {
     "wall_time_s": "float64",
     "spec": "string",
 }
-"""The columns of a record (besides ``x0_0`` ... ``x0_{n-1}``, float64) and their pandas types."""
+"""The columns of a record (besides ``x0_0`` ... ``x0_{n-1}`` and x(T) ``xT_0`` ... ``xT_{n-1}``, float64) and their
+pandas types."""
 
 
 def part_name(batch: int) -> str:
@@ -104,7 +107,7 @@ def part_name(batch: int) -> str:
 def record_frame(records: Sequence[Mapping[str, Any]], n: int) -> pd.DataFrame:
     """The records as a DataFrame with the campaign's fixed columns and types."""
     types = dict(COLUMN_TYPES)
-    x0 = {f"x0_{k}": "float64" for k in range(n)}
+    x0 = {f"x0_{k}": "float64" for k in range(n)} | {f"xT_{k}": "float64" for k in range(n)}
     types = {**{k: v for k, v in types.items() if k != "spec"}, **x0, "spec": "string"}
     import pandas as pd
 
@@ -216,7 +219,7 @@ def save_designs(folder: OutputFolder, designs: CampaignDesigns) -> None:
             folder.write_text(DESIGN_FILES[key], json.dumps(design.to_dict(), indent=1, allow_nan=False) + "\n")
 
 
-def load_designs(path: Path, plant: CampaignPlant) -> CampaignDesigns:
+def load_designs(path: Path, plant: PlantFile) -> CampaignDesigns:
     """The designs stored in a campaign's folder, verified again and bound to its plant."""
     s, c = plant.system, plant.constraints
     files = {k: path / name for k, name in DESIGN_FILES.items()}
@@ -275,15 +278,18 @@ def read_campaign(folder: str | Path, *, timings: bool = True) -> pd.DataFrame:
     ------
     FileFormatError
         If the folder holds no campaign written by lurempc.
+    ArgumentTypeError
+        If ``folder`` is not a path.
     """
+    require_type("folder", folder, (str, os.PathLike), " (a campaign's folder)")
     path = Path(folder)
     manifest = path / MANIFEST
     if not manifest.is_file():
         raise FileFormatError(f"{path}: not a folder written by lurempc (no {MANIFEST})")
-    try:
-        listed = json.loads(manifest.read_text(encoding="utf-8"))["files"]
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise FileFormatError(f"{manifest}: unreadable manifest ({exc})") from None
+    doc = docs.read_json(manifest, max_bytes=MAX_SPEC_BYTES, what="manifest", error=FileFormatError)
+    listed = doc.get("files") if isinstance(doc, dict) else None
+    if not isinstance(listed, dict | list):
+        raise FileFormatError(f"{manifest}: unreadable manifest (no list of 'files')")
     parts = sorted(n for n in listed if isinstance(n, str) and PART_PATTERN.fullmatch(n))
     if not parts:
         raise FileFormatError(f"{path}: the folder holds no campaign results (no part-*.parquet)")

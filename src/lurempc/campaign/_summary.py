@@ -136,7 +136,7 @@ def summarize(
         "schema_version": SUMMARY_SCHEMA_VERSION,
         "versions": _versions(),
         "campaign": {
-            "plant": spec.plant["name"],
+            "plant": spec.plant_name,
             "runs": dict(spec.runs),
             "total_runs": spec.total,
             "seed": spec.seed,

@@ -17,11 +17,13 @@ from ._common import (
     positive_int,
     print_json,
 )
+from ._plant import add_plant_argument, load
 
 __all__ = ["register", "parse_runs", "parse_list"]
 
 CONTROLLERS = ("linear", "offline", "robust", "qih")
 STARTS = ("uniform", "boundary", "directions", "points")
+ENGINES = ("batch", "simulate")
 
 
 def parse_list(choices: tuple[str, ...] | None = None) -> Any:
@@ -86,7 +88,7 @@ def register(sub: Any) -> None:
             "OUT holds summary.json, report.md and figures."
         ),
     )
-    cmd.add_argument("plant", metavar="FILE", help="a plant file, or the name of a shipped plant: arm")
+    add_plant_argument(cmd)
     cmd.add_argument(
         "--controllers",
         type=parse_list(CONTROLLERS),
@@ -145,7 +147,14 @@ def register(sub: Any) -> None:
         default=0.0,
         help="sampling-time jitter of the robust NMPC, a fraction of its period (default 0)",
     )
-    cmd.add_argument("--batch-size", type=positive_int, default=20, help="runs per task and per part (default 20)")
+    cmd.add_argument("--batch-size", type=positive_int, default=100, help="runs per task and per part (default 100)")
+    cmd.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="batch",
+        help="batch: the linear, offline and robust runs of a task through simulate_batch together (default); "
+        "simulate: every run through simulate (the reference)",
+    )
     cmd.add_argument("--format", choices=("png", "svg", "pdf"), default="png", help="figure format (default png)")
     cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_common_options(cmd)
@@ -158,7 +167,7 @@ def _command(args: argparse.Namespace) -> str:
     parts = [
         "lurempc",
         "campaign",
-        str(args.plant),
+        str(args.file),
         "--controllers",
         ",".join(args.controllers),
         "--runs",
@@ -176,8 +185,10 @@ def _command(args: argparse.Namespace) -> str:
             parts += [flag, f"{value:g}"]
     if args.jitter:
         parts += ["--jitter", f"{args.jitter:g}"]
-    if args.batch_size != 20:
+    if args.batch_size != 100:
         parts += ["--batch-size", str(args.batch_size)]
+    if args.engine != "batch":
+        parts += ["--engine", args.engine]
     return " ".join(shlex.quote(p) for p in parts)
 
 
@@ -193,7 +204,7 @@ def _run(args: argparse.Namespace) -> int:
         handler.setLevel(logging.WARNING)
         logger.addHandler(handler)
     result = campaign(
-        args.plant,
+        load(args.file),
         out=args.out,
         controllers=args.controllers,
         runs=args.runs,
@@ -204,6 +215,7 @@ def _run(args: argparse.Namespace) -> int:
         max_step=args.max_step,
         jitter=args.jitter,
         batch_size=args.batch_size,
+        engine=args.engine,
         scheduler_address=args.scheduler,
         workers=args.workers,
         resume=args.resume,

@@ -1,13 +1,15 @@
 """Write the results section of docs/campaigns.md and docs/images/campaign_*.png from a campaign folder.
 
-    lurempc campaign arm --controllers linear,offline,robust \\
-        --runs linear=5000,offline=5000,robust=2000 --seed 1 --workers 2 --out arm-campaign
-    python docs/campaign_results.py arm-campaign [--took "3 h 10 min on 2 workers"]
+    lurempc examples arm --out arm.toml
+    lurempc campaign arm.toml --controllers linear,offline,robust \\
+        --runs linear=5000,offline=5000,robust=2000 --seed 0 --workers 2 --out arm-campaign
+    python docs/scripts/campaign_results.py arm-campaign [--took "22 min on 2 workers"]
 
-The figures are the ones the campaign wrote (copied, not redrawn); the section between
-the markers ``<!-- campaign-results:start -->`` and ``<!-- campaign-results:end -->`` of
-docs/campaigns.md is replaced by the command, the verdict and the per-controller table
-of the folder's summary.json.
+The figures are drawn again from the folder's records (``part-*.parquet``), its plant and
+its designs (verified again), the five worst runs replayed with ``lurempc.simulate``; the
+section between the markers ``<!-- campaign-results:start -->`` and
+``<!-- campaign-results:end -->`` of docs/campaigns.md is replaced by the command, the
+verdict, the per-controller table of the folder's summary.json and the wall time.
 """
 
 from __future__ import annotations
@@ -17,11 +19,13 @@ import json
 from pathlib import Path
 
 from lurempc._files import write_bytes_atomic, write_text_atomic
+from lurempc.campaign._api import FIGURE_FILES, campaign_figures
 from lurempc.campaign._markdown import summary_table
 
-DOCS = Path(__file__).resolve().parent
+DOCS = Path(__file__).resolve().parent.parent
 START, END = "<!-- campaign-results:start -->", "<!-- campaign-results:end -->"
-FIGURES = ("campaign_worst_constraint", "campaign_cost", "campaign_worst_runs")
+OUTPUTS = ("campaign_worst_constraint.png", "campaign_cost.png", "campaign_worst_runs.png")
+"""The figures this script writes into docs/images (tests/test_docs.py reads this tuple)."""
 
 
 def section(summary: dict, took: str | None) -> str:
@@ -64,14 +68,14 @@ def main() -> None:
     parser.add_argument("--took", default=None, help="the campaign's total wall time, as text")
     args = parser.parse_args()
     summary = json.loads((args.folder / "summary.json").read_text(encoding="utf-8"))
-    for name in FIGURES:
-        write_bytes_atomic(DOCS / "images" / f"{name}.png", (args.folder / f"{name}.png").read_bytes(), overwrite=True)
+    for key, data in campaign_figures(args.folder, "png").items():
+        write_bytes_atomic(DOCS / "images" / f"{FIGURE_FILES[key]}.png", data, overwrite=True)
     page = DOCS / "campaigns.md"
     text = page.read_text(encoding="utf-8")
     head, rest = text.split(START, 1)
     _, tail = rest.split(END, 1)
     write_text_atomic(page, f"{head}{START}\n{section(summary, args.took)}\n{END}{tail}", overwrite=True)
-    print(f"wrote {page} and {len(FIGURES)} figures")
+    print(f"wrote {page} and {len(OUTPUTS)} figures")
 
 
 if __name__ == "__main__":
