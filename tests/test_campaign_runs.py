@@ -23,6 +23,7 @@ from lurempc.campaign._runner import EXIT_TOL, VIOLATION_TOL, Context, batch_rec
 from lurempc.campaign._spec import draw_start, jittered_instants, run_specs
 from lurempc.io import NonlinearitySpec, PlantFile, QIHSettings
 from lurempc.io.plant_file import SimulationSettings
+from lurempc.nonlinearities import DeadZone, Saturation
 
 BOUNDARY_RTOL = 1e-12
 """A boundary start lies on ∂E to rounding: |xᵀPx/α − 1| ≤ this (a few ulps of the Cholesky solve)."""
@@ -245,3 +246,16 @@ def test_the_batch_engine_agrees_with_simulate(controller, plant, designs):
         assert (rec["steps"], rec["events"], rec["fallbacks"]) == (ref["steps"], ref["events"], ref["fallbacks"])
         assert ref["worst_constraint"] - 1e-9 <= rec["worst_constraint"] <= ref["worst_constraint"] + GRID_GAP
         assert rec["max_level"] == pytest.approx(ref["max_level"], abs=GRID_GAP)
+
+
+@pytest.mark.parametrize("cls, key", [(Saturation, "limit"), (DeadZone, "width")])
+def test_drawn_saturations_and_dead_zones_stack_to_the_same_values(cls, key):
+    """Runs with different levels are evaluated together by simulate_batch: exactly as one by one."""
+    members = [
+        cls([2.0, 1.0], **{key: level}) for level in ([0.1, 0.3], [0.5, 0.0 if key == "width" else 2.0], [2.0, 1.0])
+    ]
+    assert len({m.stack_key() for m in members}) == 1
+    z = np.random.default_rng(0).normal(scale=1.5, size=(5, 2))
+    pos = np.array([2, 0, 1, 1, 0])
+    stacked = cls.stack(members).select(pos)(np.zeros(5), np.zeros((5, 4)), z)
+    assert np.array_equal(stacked, np.array([members[k](z[i]) for i, k in enumerate(pos)]))

@@ -28,12 +28,38 @@ OUTPUTS = ("campaign_worst_constraint.png", "campaign_cost.png", "campaign_worst
 """The figures this script writes into docs/images (tests/test_docs.py reads this tuple)."""
 
 
+def verdict(summary: dict) -> str:
+    """The certified schemes' counts in words, and whether every run finished."""
+    certified = [c for c in summary["controllers"].values() if c["certified"]]
+    count = {
+        k: sum(c[k] or 0 for c in certified) for k in ("violations", "exits", "lyapunov_increases", "errors", "nan")
+    }
+    text = (
+        f"The certified schemes: **{count['violations']} violations, {count['exits']} exits and "
+        f"{count['lyapunov_increases']} Lyapunov increases** in {sum(c['ok'] for c in certified)} finished runs"
+    )
+    unfinished = count["errors"] + count["nan"]
+    if unfinished == 0:
+        return text + "; every run finished (`certified_clean` is true)."
+    return text + f"; **{unfinished} runs did not finish** (`certified_clean` is false; below the table)."
+
+
+def failures(summary: dict) -> list[str]:
+    """The runs that did not finish, with their errors, as a list (nothing when every run finished)."""
+    failed = summary["failed_runs"]
+    if not failed:
+        return []
+    lines = ["Runs that did not finish (each record holds its error; `lm.replay` raises it again):", ""]
+    for f in failed:
+        lines.append(f"- run {f['run']} ({f['controller']}, {f['family']}): `{f['error_type']}`: {f['error']}")
+    return [*lines, ""]
+
+
 def section(summary: dict, took: str | None) -> str:
     camp, t = summary["campaign"], summary["timing"]
     runs = ", ".join(f"{n} {c}" for c, n in camp["runs"].items())
     workers = sorted({c["workers"] for c in t["calls"]})
     took = took or f"{t['total_wall_time_s'] / 60:.0f} min in {len(t['calls'])} call(s) on {workers} workers"
-    clean = summary["certified_clean"]
     lines = [
         f"{camp['total_runs']} closed loops of {camp['t_final']:g} s on the robot arm ({runs}; seed {camp['seed']}, "
         f"engine `{camp['engine']}`), produced by",
@@ -42,8 +68,7 @@ def section(summary: dict, took: str | None) -> str:
         camp.get("command") or "(a Python call of lurempc.campaign)",
         "```",
         "",
-        f"The certified schemes keep every guarantee in every run: **{'yes' if clean else 'no'}** "
-        "(violations, exits and Lyapunov increases per controller below).",
+        verdict(summary),
         "",
         *summary_table(summary),
         "",
@@ -51,6 +76,7 @@ def section(summary: dict, took: str | None) -> str:
         "because a solve was inaccurate or failed verification; the QIH-NMPC is the non-robust baseline "
         "(no certificate in force, so no exits or Lyapunov increases are defined for it).",
         "",
+        *failures(summary),
         f"Wall time of the closed loops: {took} ({t['run_seconds_total'] / 3600:.2f} h of runs in all).",
         "",
         "![worst constraint value per run](images/campaign_worst_constraint.png)",
