@@ -50,7 +50,7 @@ def test_an_existing_campaign_needs_resume(tmp_path, capsys):
 def test_a_missing_plant_file_is_one_line(tmp_path, capsys):
     assert main(["campaign", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "c"), "--no-progress"]) == 1
     err = capsys.readouterr().err
-    assert "PlantFileError" in err and "nope.toml" in err
+    assert err.count("\n") == 1 and "nope.toml" in err and "No such file" in err  # as lurempc simulate says it
 
 
 @pytest.mark.parametrize(

@@ -36,6 +36,11 @@ ENGINE_ATOL = 1e-7
 and differ by rounding (~1e-14) or, where an accept/reject decision flips at a kink of γ, by
 ~1e-8 (benchmarks/README.md, ``fastsim_speed.py``)."""
 
+DISCONTINUOUS_ATOL = 1e-5
+"""For the worst case of the certificate in force, discontinuous in x (γ jumps between the edges
+when (2GᵀPx)_i z_i changes sign, where the state may chatter): the two engines differ by up to
+~2e-6 in x(T) on the arm (benchmarks/README.md), the error each makes at that tolerance."""
+
 GRID_GAP = 1e-3
 """The batch engine's worst constraint (continuous time) exceeds simulate's (the output grid of
 max_step = 0.005 s) by at most this: O(h²·|ẍ|) between two grid points on the arm."""
@@ -181,7 +186,7 @@ def test_members_of_the_sector_keep_every_guarantee(controller, kind, engine, pl
     assert rec["outcome"] == "ok", rec["error"]
     assert not rec["violated"] and rec["worst_constraint"] <= 1.0 + VIOLATION_TOL
     assert not rec["exited"] and rec["max_level"] <= 1.0 + EXIT_TOL
-    assert rec["lyapunov_increases"] == 0 and rec["lyapunov_increase"] < 0.0
+    assert rec["lyapunov_increases"] == 0 and rec["lyapunov_increase"] <= 0.0  # batch: max over s < t, 0 at best
     assert rec["uncertified_steps"] == 0
 
 
@@ -238,11 +243,11 @@ def test_the_batch_engine_agrees_with_simulate(controller, plant, designs):
     starts = [E.boundary_point(d) for d in ([1.0, 0.0, 0.4, 0.0], [0.2, -1.0, 0.0, 0.5], [-0.5, 0.3, 1.0, 0.0])]
     specs = [spec_for(controller, x0, m, run=k) for k, (x0, m) in enumerate(zip(starts, kinds, strict=True))]
     fast = batch_records([s | {"engine": "batch"} for s in specs], ctx)
-    for ref, rec in zip((run_with_simulate(s, ctx) for s in specs), fast, strict=True):
+    for ref, rec, m in zip((run_with_simulate(s, ctx) for s in specs), fast, kinds, strict=True):
+        tol = DISCONTINUOUS_ATOL if m["kind"] == "worst_case" else ENGINE_ATOL
         assert rec["outcome"] == ref["outcome"] == "ok"
-        assert rec["J_final"] == pytest.approx(ref["J_final"], rel=0, abs=ENGINE_ATOL)
-        assert np.allclose([rec[f"xT_{k}"] for k in range(4)], [ref[f"xT_{k}"] for k in range(4)], rtol=0,
-                           atol=ENGINE_ATOL)  # fmt: skip
+        assert rec["J_final"] == pytest.approx(ref["J_final"], rel=0, abs=tol)
+        assert np.allclose([rec[f"xT_{k}"] for k in range(4)], [ref[f"xT_{k}"] for k in range(4)], rtol=0, atol=tol)
         assert (rec["steps"], rec["events"], rec["fallbacks"]) == (ref["steps"], ref["events"], ref["fallbacks"])
         assert ref["worst_constraint"] - 1e-9 <= rec["worst_constraint"] <= ref["worst_constraint"] + GRID_GAP
         assert rec["max_level"] == pytest.approx(ref["max_level"], abs=GRID_GAP)
