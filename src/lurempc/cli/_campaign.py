@@ -81,7 +81,9 @@ def register(sub: Any) -> None:
         "campaign",
         help="run a robustness campaign: controllers x initial states x true nonlinearities, on Dask",
         description=(
-            "Simulates each controller from many initial states in its certified ellipsoid against many members "
+            "Simulates each controller of the plant file FILE (its designs and [controllers.<name>] settings, as "
+            "lurempc design and simulate use them) from many initial states in its certified ellipsoid against "
+            "many members "
             "of the sector (catalogue members, random smooth and switching ones, the worst case of the certificate "
             "in force, the sector's edges), on an embedded Dask cluster or an existing one. Each finished batch is "
             "written to OUT/part-NNNNN.parquet at once; --resume completes an interrupted campaign. At the end "
