@@ -36,10 +36,9 @@ def summary_table(summary: Mapping[str, Any]) -> list[str]:
     return [HEADER.format(what="controller"), *(_row(s["label"], s) for s in summary["controllers"].values())]
 
 
-def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], command: str | None = None) -> str:
-    """The report: what ran, the verdict for the certified schemes, one table per controller, the figures."""
-    camp, tol = summary["campaign"], summary["tolerances"]
-    command = command or camp.get("command")
+def _intro(summary: Mapping[str, Any], command: str | None) -> list[str]:
+    """What ran: runs, length, seed, engine, starts, nonlinearities, jitter, and the command."""
+    camp = summary["campaign"]
     where = (
         "in continuous time (simulate_batch's interpolant of each step)"
         if camp["engine"] == "batch"
@@ -60,7 +59,12 @@ def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], comm
     ]
     if command:
         lines += ["Produced by", "", "```bash", command, "```", ""]
-    clean = summary["certified_clean"]
+    return lines
+
+
+def _verdict(summary: Mapping[str, Any]) -> list[str]:
+    """The certified schemes' verdict with the tolerances that define it, and the QIH caveat."""
+    tol, clean, lines = summary["tolerances"], summary["certified_clean"], []
     if clean is not None:
         verdict = "hold" if clean else "do **not** hold"
         lines += [
@@ -78,10 +82,15 @@ def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], comm
             "Lyapunov increases are not defined (no certificate in force).",
             "",
         ]
+    return lines
+
+
+def _details(summary: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
+    """One table per controller by nonlinearity, the figures, and the failed runs."""
+    lines: list[str] = []
     for s in summary["controllers"].values():
         lines += [f"## {s['label']}", "", HEADER.format(what="true nonlinearity")]
-        for fam, fs in s["families"].items():
-            lines.append(_row(FAMILY_LABELS.get(fam, fam), fs))
+        lines += [_row(FAMILY_LABELS.get(fam, fam), fs) for fam, fs in s["families"].items()]
         lines.append("")
     for key, title in (
         ("worst_constraint", "Worst constraint value per run"),
@@ -103,6 +112,13 @@ def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], comm
                 f"| {r['run']} | {r['controller']} | {r['family']} | {r['outcome']} | {r['error_type']}: {msg} |"
             )
         lines.append("")
+    return lines
+
+
+def report_markdown(summary: Mapping[str, Any], figures: Mapping[str, str], command: str | None = None) -> str:
+    """The report: what ran, the verdict for the certified schemes, one table per controller, the figures."""
+    lines = _intro(summary, command or summary["campaign"].get("command"))
+    lines += _verdict(summary) + _details(summary, figures)
     t = summary["timing"]
     calls = t["calls"]
     lines += [

@@ -124,6 +124,13 @@ def register(sub: Any) -> None:
         action="store_true",
         help="complete the campaign in --out (only the missing runs; refused if settings differ)",
     )
+    _add_run_options(cmd)
+    add_common_options(cmd)
+    cmd.set_defaults(run=guarded(_run))
+
+
+def _add_run_options(cmd: Any) -> None:
+    """The options of what each run is: nonlinearities, starts, length, grid, jitter, batching, engine."""
     cmd.add_argument(
         "--families",
         type=parse_list(),
@@ -159,8 +166,6 @@ def register(sub: Any) -> None:
     )
     cmd.add_argument("--format", choices=("png", "svg", "pdf"), default="png", help="figure format (default png)")
     cmd.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_common_options(cmd)
-    cmd.set_defaults(run=guarded(_run))
 
 
 def _command(args: argparse.Namespace) -> str:
