@@ -65,7 +65,7 @@ from ._ipm33 import IPM33, load_library
 from ._online import CONVERGED_STATUSES, Applied, CertifiedLaw, StepTimer, choose, now, state
 from .base import ControlLaw, SampleTime, check_sample_time
 
-__all__ = ["RobustMPC", "ALPHA_FLOOR_RATIO", "ALPHA_FLOOR_MIN", "SOLVERS"]
+__all__ = ["RobustMPC", "ALPHA_FLOOR_RATIO", "ALPHA_FLOOR_MIN", "IPM_MAX_STATES", "SOLVERS"]
 
 ALPHA_FLOOR_RATIO = 1e-4
 """Default freeze level relative to the first cost bound: ``alpha_floor = ratio · α_0``."""
@@ -77,6 +77,12 @@ by about ε/α ≤ 1e-3 relatively; below it K_k is set by the margins, not by (
 FIRST_RESCALE_BELOW = 1e-2
 """A first solution with α below this that fails verification is solved again with σ = α
 (the states near the origin, where X and α shrink like |x|²)."""
+
+IPM_MAX_STATES = 14
+"""Largest n for which ``solver="auto"`` uses the compiled dense IPM: its cost grows about as n⁶
+and, measured on the chain of masses (benchmarks/scaling.py), Clarabel's sparse steps are
+faster from n ≈ 16 on (IPM 0.57 s against Clarabel 1.7 s per step at n = 12, 5.0 s against
+3.3 s at n = 16, on a loaded 2-core machine)."""
 
 SOLVERS = ("auto", "ipm", "clarabel")
 """``solver=`` values: the compiled IPM where a C compiler exists (else Clarabel), the IPM
@@ -133,7 +139,8 @@ class RobustMPC:
         Budget of one ``law`` call from the second on, in seconds of wall time (see Notes).
     solver : {"auto", "ipm", "clarabel"}
         The online solver from the second step of a run: "auto" (default) the compiled
-        IPM where a C compiler exists, else Clarabel; "ipm" the IPM or an error;
+        IPM where a C compiler exists and n ≤ ``IPM_MAX_STATES``, else Clarabel; "ipm" the IPM
+        or an error;
         "clarabel" Clarabel only. The first problem of a run is always Clarabel's.
 
     Notes
@@ -237,14 +244,16 @@ class RobustMPC:
         self._clarabel = Problem33(
             system, rows, tau=self.tau, Q_half=self._Qh, R_half=self._Rh, settings=options, blocks=blocks
         )
-        self._ipm, self.backend_note = self._make_ipm(blocks, solver)
+        self._ipm, self.backend_note = self._make_ipm(blocks, solver, system.n)
         self._verifier = OnlineVerifier(system, constraints, self.tau, Q_half=self._Qh, R_half=self._Rh)
         self.reset()
 
     @staticmethod
-    def _make_ipm(blocks: Any, solver: str) -> tuple[IPM33 | None, str]:
+    def _make_ipm(blocks: Any, solver: str, n: int) -> tuple[IPM33 | None, str]:
         if solver == "clarabel":
             return None, "Clarabel (solver='clarabel')"
+        if solver == "auto" and n > IPM_MAX_STATES:
+            return None, f"Clarabel (n = {n} > {IPM_MAX_STATES}: the dense IPM is slower there)"
         lib, note = load_library()
         ipm = None
         if lib is not None:

@@ -139,16 +139,19 @@ def candidate(
     return Candidate(X, K, alpha, P, certify(system, rows, X, K, alpha, tau, Q_half=Q_half, R_half=R_half), status)
 
 
-def best_of_two_solves(attempt: Callable[[FloatArray], Candidate], T0: FloatArray, what: str) -> Candidate:
-    """Solve in the coordinates ``T0`` (or, if the solver fails there, unscaled), then again in
-    the Cholesky coordinates of that first solution; the verified candidate of larger volume.
+def best_of_two_solves(
+    attempt: Callable[[FloatArray], Candidate], T0: FloatArray, what: str, *, unscaled: bool = True
+) -> Candidate:
+    """Solve in the coordinates ``T0`` (or, if the solver fails there and ``unscaled``, in the
+    original ones), then again in the Cholesky coordinates of that first solution; the verified
+    candidate of larger volume.
 
     An :class:`InfeasibleError` of the first solve propagates (the change of variables is
     exact); if no candidate verifies, the first one's :class:`VerificationError` is raised.
     """
     first: Candidate | None = None
     failure: SolverError | None = None
-    for T in (T0, np.eye(T0.shape[0])):
+    for T in (T0, np.eye(T0.shape[0])) if unscaled else (T0,):
         try:
             first = attempt(T)
             break
@@ -290,23 +293,31 @@ _SOLVER_STOPPED = (
 def one_or_two_solves(
     attempt: Callable[[FloatArray], Candidate], system: LureSystem, rows: Constraints, what: str
 ) -> Candidate:
-    """One solve in the units-independent coordinates of :func:`riccati_coordinates`, if they
-    exist and its answer verifies; otherwise :func:`best_of_two_solves`.
+    """One solve in the units-independent coordinates of :func:`riccati_coordinates`; if its
+    answer fails verification, one more in the Cholesky coordinates of that answer; if neither
+    verifies (or the Riccati coordinates do not exist), :func:`best_of_two_solves` (without its
+    unscaled retry if the Riccati coordinates were tried).
 
-    The Riccati coordinates change with the units of the states exactly as the states do, so
-    the one solve gives the same ellipsoid in every unit system (to the solver's accuracy),
-    which the second solve of :func:`best_of_two_solves` otherwise buys.
+    The Riccati coordinates change with the units of the states exactly as the states do (and
+    so does the Cholesky factor of an answer found in them), so the result is the same in every
+    unit system to the solver's accuracy, which the second solve of :func:`best_of_two_solves`
+    otherwise buys.
     """
     T = riccati_coordinates(system, rows)
+    tried = T is not None
     if T is not None:
         try:
             first = attempt(T)
             if first.certificate.ok:
                 return first
-            LOGGER.debug("%s: the answer in Riccati coordinates failed verification; solving twice", what)
-        except SolverError as exc:
-            LOGGER.debug("%s: no answer in Riccati coordinates (%s); solving twice", what, exc.status)
-    return best_of_two_solves(attempt, initial_scaling(system, rows), what)
+            LOGGER.debug("%s: the answer in Riccati coordinates failed verification; solving again", what)
+            second = attempt(np.linalg.cholesky(first.X))
+            if second.certificate.ok:
+                return second
+        except (SolverError, np.linalg.LinAlgError) as exc:
+            LOGGER.debug("%s: no verified answer in Riccati coordinates (%s)", what, type(exc).__name__)
+    # after a failure in two sets of scaled coordinates, the unscaled problem is not worth a third try
+    return best_of_two_solves(attempt, initial_scaling(system, rows), what, unscaled=not tried)
 
 
 def restore_rows(constraints: Constraints, X: FloatArray, K: FloatArray, alpha: float) -> tuple[FloatArray, float]:
