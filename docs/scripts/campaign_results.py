@@ -58,8 +58,11 @@ def failures(summary: dict) -> list[str]:
 def section(summary: dict, took: str | None) -> str:
     camp, t = summary["campaign"], summary["timing"]
     runs = ", ".join(f"{n} {c}" for c, n in camp["runs"].items())
-    workers = sorted({c["workers"] for c in t["calls"]})
-    took = took or f"{t['total_wall_time_s'] / 60:.0f} min in {len(t['calls'])} call(s) on {workers} workers"
+    workers = ", ".join(str(w) for w in sorted({c["workers"] for c in t["calls"]}))
+    took = took or (
+        f"{t['total_wall_time_s']:.0f} s in {len(t['calls'])} call(s) on {workers} worker(s), "
+        f"{t['total_runs_per_second']:.1f} runs/s"
+    )
     lines = [
         f"{camp['total_runs']} closed loops of {camp['t_final']:g} s on the robot arm ({runs}; seed {camp['seed']}, "
         f"engine `{camp['engine']}`), produced by",
