@@ -305,6 +305,9 @@ def figure(curves: dict[str, list[tuple[int, float, float]]], path: str) -> None
         ax.loglog(n, [p[1] for p in pts], "o-", color=colour, label=f"{title}: library ({exponent(pts, 1):.1f})")
         ax.loglog(n, [p[2] for p in pts], "s--", color=colour, alpha=0.6,
                   label=f"{title}: plain CVXPY, stacked ({exponent(pts, 2):.1f})")  # fmt: skip
+    sizes = sorted({p[0] for pts in curves.values() for p in pts})
+    ax.set_xticks(sizes, [str(n) for n in sizes])
+    ax.minorticks_off()
     ax.set_xlabel("n (states)")
     ax.set_ylabel("time per design (s)")
     ax.set_title("Chain of masses: time against n (growth exponent, n ≥ 8)")

@@ -68,8 +68,14 @@ def max_volume_design(
     R: FloatArray | None = None,
     alpha_max: float | None = None,
     solver_options: dict[str, Any] | None = None,
+    searching: bool = False,
 ) -> FeedbackDesign:
     """Solve (16) or (31) for a fixed τ, verify, and return the design.
+
+    With ``searching`` (an evaluation of the τ search), a solver failure in the Riccati
+    coordinates is final for this τ (it raises :class:`SolverError`, which the search scores
+    as infeasible) instead of starting the two-solve fallback: at the τ where the LMIs are
+    infeasible Clarabel often reports a numerical failure rather than infeasibility.
 
     The SDP (as conic data: :mod:`._conic_design`) is solved once in the units-independent
     coordinates of :func:`riccati_coordinates` (:func:`one_or_two_solves`). Where they do not
@@ -93,7 +99,7 @@ def max_volume_design(
         Qh, Rh = (None, None) if halves is None else halves
         return candidate(system, rows, X, K, alpha, tau, status, Q_half=Qh, R_half=Rh)
 
-    best = one_or_two_solves(attempt, system, rows, what)
+    best = one_or_two_solves(attempt, system, rows, what, fallback=not searching)
     return FeedbackDesign(
         system,
         constraints,
@@ -291,12 +297,18 @@ _SOLVER_STOPPED = (
 
 
 def one_or_two_solves(
-    attempt: Callable[[FloatArray], Candidate], system: LureSystem, rows: Constraints, what: str
+    attempt: Callable[[FloatArray], Candidate],
+    system: LureSystem,
+    rows: Constraints,
+    what: str,
+    *,
+    fallback: bool = True,
 ) -> Candidate:
     """One solve in the units-independent coordinates of :func:`riccati_coordinates`; if its
     answer fails verification, one more in the Cholesky coordinates of that answer; if neither
     verifies (or the Riccati coordinates do not exist), :func:`best_of_two_solves` (without its
-    unscaled retry if the Riccati coordinates were tried).
+    unscaled retry if the Riccati coordinates were tried). Without ``fallback`` a solver failure
+    in the Riccati coordinates is raised as it is.
 
     The Riccati coordinates change with the units of the states exactly as the states do (and
     so does the Cholesky factor of an answer found in them), so the result is the same in every
@@ -316,6 +328,8 @@ def one_or_two_solves(
                 return second
         except (SolverError, np.linalg.LinAlgError) as exc:
             LOGGER.debug("%s: no verified answer in Riccati coordinates (%s)", what, type(exc).__name__)
+            if not fallback and isinstance(exc, SolverError):
+                raise
     # after a failure in two sets of scaled coordinates, the unscaled problem is not worth a third try
     return best_of_two_solves(attempt, initial_scaling(system, rows), what, unscaled=not tried)
 

@@ -99,13 +99,14 @@ def design_terminal_region(
     show = as_bool("progress", progress)
     check_solver_options(solver_options)
 
-    def design_at(t: float) -> FeedbackDesign:
+    def design_at(t: float, searching: bool = True) -> FeedbackDesign:
         return max_volume_design(
-            system, constraints, tau=t, theorem="Theorem 2", Q=Q_, R=R_, alpha_max=amax, solver_options=solver_options
-        )
+            system, constraints, tau=t, theorem="Theorem 2", Q=Q_, R=R_, alpha_max=amax,
+            solver_options=solver_options, searching=searching,
+        )  # fmt: skip
 
     if tau is not None:
-        design = design_at(positive_scalar("tau", tau))
+        design = design_at(positive_scalar("tau", tau), searching=False)
         warn_if_poor(design.coverage(), "Theorem 2")
         return design
     if amax is None:
