@@ -7,7 +7,7 @@ findings, headings one level down), which the page includes. Figures and numbers
 site therefore come from one run of the command.
 
 Usage: ``python docs/scripts/reproduction_figures.py [--from-run FOLDER] [--out-dir DIR] [--snippet FILE]``.
-It takes as long as ``lurempc reproduce`` (about 15 s on 2 idle cores).
+It takes as long as ``lurempc reproduce`` (about 20 s on 2 idle cores).
 """
 
 from __future__ import annotations
