@@ -85,8 +85,8 @@ faster from n ≈ 16 on (IPM 0.57 s against Clarabel 1.7 s per step at n = 12, 5
 3.3 s at n = 16, on a loaded 2-core machine)."""
 
 SOLVERS = ("auto", "ipm", "clarabel")
-"""``solver=`` values: the compiled IPM where a C compiler exists (else Clarabel), the IPM
-(an error without a compiler), Clarabel only."""
+"""``solver=`` values: the compiled IPM where a C compiler exists and n ≤ IPM_MAX_STATES (else
+Clarabel), the IPM (an error without a compiler), Clarabel only."""
 
 
 def _is_solver_fault(exc: BaseException) -> bool:

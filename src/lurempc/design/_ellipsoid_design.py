@@ -72,20 +72,22 @@ def max_volume_design(
 ) -> FeedbackDesign:
     """Solve (16) or (31) for a fixed τ, verify, and return the design.
 
+    The SDP (as conic data: :mod:`._conic_design`) is solved once in the units-independent
+    coordinates of :func:`riccati_coordinates` (:func:`one_or_two_solves`; once more in the
+    Cholesky coordinates of that answer if it fails verification). Where they do not exist,
+    or neither answer verifies, it is solved twice: first in coordinates scaled
+    by the constraint rows and a balancing of A (:func:`initial_scaling`), then in the
+    coordinates x = T x̃ with T the Cholesky factor of the first solution, where X̃ ≈ I is well
+    conditioned whatever the units of the states. Each solution is mapped back, its rows
+    are restored if the solver's error left them above 1 − SOLVE_MARGIN (:func:`restore_rows`),
+    and it is verified in the original coordinates; the verified one of larger volume is
+    returned. The rows are ``constraints`` and the sector's range
+    (:func:`~lurempc._problem.check_problem`).
+
     With ``searching`` (an evaluation of the τ search), a solver failure in the Riccati
     coordinates is final for this τ (it raises :class:`SolverError`, which the search scores
     as infeasible) instead of starting the two-solve fallback: at the τ where the LMIs are
     infeasible Clarabel often reports a numerical failure rather than infeasibility.
-
-    The SDP (as conic data: :mod:`._conic_design`) is solved once in the units-independent
-    coordinates of :func:`riccati_coordinates` (:func:`one_or_two_solves`). Where they do not
-    exist, or that answer fails verification, it is solved twice: first in coordinates scaled
-    by the constraint rows and a balancing of A (:func:`initial_scaling`), then in the
-    coordinates x = T x̃ with T the Cholesky factor of the first solution, where X̃ ≈ I is well
-    conditioned whatever the units of the states. Each solution is mapped back, its rows are
-    restored if the solver's error left them above 1 − SOLVE_MARGIN (:func:`restore_rows`), and it is verified in the
-    original coordinates; the verified one of larger volume is returned. The rows are
-    ``constraints`` and the sector's range (:func:`~lurempc._problem.check_problem`).
     """
     t0 = time.perf_counter()
     what = f"{theorem} (tau={tau:g})"
