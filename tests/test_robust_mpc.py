@@ -455,7 +455,7 @@ def test_lyapunov_decrease_within_samples_on_random_plants(seed):
         assert np.all(np.diff(V) <= V_RTOL * e.alpha), (seed, k)
 
 
-@pytest.mark.parametrize("radius", [1e-3, 3.7e-3])
+@pytest.mark.parametrize("radius", [2e-3, 3.1e-3, 3.7e-3])
 def test_a_first_state_near_the_origin_gets_a_verified_certificate(arm, radius):
     """Near the origin the rows are inactive and the optimum of (33) is homogeneous, α(r x) = r² α(x):
     the first solve is repeated in the answer's scale when the solver's absolute accuracy would fail it."""
@@ -466,5 +466,5 @@ def test_a_first_state_near_the_origin_gets_a_verified_certificate(arm, radius):
         assert law.info["certified"] and not law.info["fallback"]
         return law.info["alpha"]
 
-    # the solver margins ε = 1e-7 of (33) add about ε/α to α/r²: 5 % at r = 1e-3 (α ≈ 2e-6)
-    assert first_alpha(radius) / radius**2 == pytest.approx(first_alpha(0.02) / 0.02**2, rel=0.1)
+    # the solver margins ε = 1e-7 of (33) add about ε/α to α/r²: 1.5 % at r = 2e-3 (α ≈ 7e-6)
+    assert first_alpha(radius) / radius**2 == pytest.approx(first_alpha(0.02) / 0.02**2, rel=0.05)
