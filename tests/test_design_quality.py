@@ -45,10 +45,24 @@ def test_the_extent_is_the_largest_row_value_on_the_ellipsoid(arm_terminal):
 
 
 def test_the_largest_box_ellipsoid_is_known():
-    """In the box |x_i| ≤ b_i the largest centred ellipsoid is diag(b_i²) (symmetry and AM-GM)."""
+    """In the box |x_i| ≤ b_i the largest centred ellipsoid is diag(b_i²) (symmetry and AM-GM):
+    the conic problem finds it, and the coverage uses it without a solve."""
     b = np.array([0.5, 2.0, 3.0])
     ans = solve_inscribed(np.diag(1.0 / b))
     np.testing.assert_allclose(ans.X, np.diag(b**2), rtol=1e-6, atol=1e-7)
+    s = lm.LureSystem(-np.eye(3), np.eye(3), np.zeros((3, 1)), np.zeros((1, 3)), beta=1.0)
+    X = np.diag([0.1, 0.2, 0.3])
+    ratio = lm.design_coverage(s, lm.Constraints.box(3, 3, x_max=b), X, np.zeros((3, 3))).volume_ratio
+    assert ratio == pytest.approx(np.sqrt(np.linalg.det(X) / np.prod(b**2)), rel=1e-12)
+
+
+def test_the_volume_ratio_of_a_rotated_polytope_is_solved():
+    """Rows that are not a box: the ratio comes from the conic problem, and is 1 for X_max itself."""
+    s = lm.LureSystem(-np.eye(2), np.eye(2), np.zeros((2, 1)), np.zeros((1, 2)), beta=1.0)
+    C = np.array([[1.0, 1.0], [1.0, -1.0], [0.0, 0.5]])
+    c = lm.Constraints(np.vstack([C, -C]), np.zeros((6, 2)))
+    X_max = solve_inscribed(C).X
+    assert lm.design_coverage(s, c, X_max, np.zeros((2, 2))).volume_ratio == pytest.approx(1.0, rel=1e-6)
 
 
 def test_a_poor_design_warns_and_says_where():

@@ -149,6 +149,9 @@ def _volume_ratio(Cs: FloatArray, X: FloatArray) -> float | None:
     n = X.shape[0]
     if Cs.shape[0] == 0 or np.linalg.matrix_rank(Cs) < n:
         return None
+    box = _box_log_det(Cs)
+    if box is not None:
+        return float(np.exp(0.5 * (np.linalg.slogdet(X)[1] - box)))
     try:
         ans = solve_inscribed(Cs)
     except Exception:  # a diagnostic only: no ratio rather than no design
@@ -161,6 +164,15 @@ def _volume_ratio(Cs: FloatArray, X: FloatArray) -> float | None:
     if sign <= 0 or np.any(rows > 1.0 + INSCRIBED_ROW_TOL):
         return None
     return float(np.exp(0.5 * (np.linalg.slogdet(X)[1] - log_det_max)))
+
+
+def _box_log_det(Cs: FloatArray) -> float | None:
+    """log det X_max when the rows are a box |x_j| ≤ b_j (one row per state, on that state only):
+    then X_max = diag(b_j²), by symmetry and the AM–GM inequality; None otherwise."""
+    nz = Cs != 0.0
+    if Cs.shape[0] != Cs.shape[1] or not (np.all(nz.sum(axis=1) == 1) and np.all(nz.sum(axis=0) == 1)):
+        return None
+    return float(-2.0 * np.sum(np.log(np.abs(Cs[nz]))))
 
 
 def warn_if_poor(coverage: DesignCoverage, what: str, *, stacklevel: int = 3) -> None:
