@@ -9,7 +9,8 @@ Offline, for j = 0..N−1:
   X_j ⪯ X_{j−1}, so E_j ⊆ E_{j−1}.
 
 Each problem is handed to Clarabel as conic data (state rows as scalars, the other rows in
-one LMI: :mod:`._conic_design`), built in a few milliseconds.
+one LMI: :mod:`._conic_design`); each step j ≥ 1 is solved in the coordinates in which
+E_{j−1} is the unit ball, so that the small inner ellipsoids stay well conditioned.
 Every entry is verified independently (:func:`lurempc.certify.certify`: the decrease
 LMI (26), the constraint rows, x_j ∈ E_j, and E_j ⊆ E_{j−1}) before the table is
 returned. Algorithm 2 (the online look-up) is :class:`lurempc.control.OfflineMPC`.
