@@ -315,7 +315,10 @@ def test_theorem1_bad_tau_and_theorem2_failures(arm, monkeypatch):
         lm.design_terminal_region(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, alpha_max=5.0)
 
 
-REFERENCE_RTOL = 1e-6  # the optimum of the conic data against the CVXPY reference: both solved to Clarabel's 1e-8
+# The optimum of the conic data against the CVXPY reference. Both are solved to Clarabel's 1e-8, but each imposes the
+# margins ε = 1e-7 in its own coordinates, which moves Theorem 2's optimum on the chain by ~1e-6 (5.6e-7 measured
+# here at n = 6; benchmarks/README.md); the arm agrees to 4e-8.
+REFERENCE_RTOL = 1e-6
 
 
 @pytest.mark.parametrize("theorem", ["Theorem 1", "Theorem 2"])
@@ -323,7 +326,6 @@ REFERENCE_RTOL = 1e-6  # the optimum of the conic data against the CVXPY referen
 def test_the_conic_data_reach_the_optimum_of_the_reference_formulation(arm, plant, theorem):
     """The library's conic data (scalar state rows, stacked rows, one solve in Riccati coordinates)
     and the CVXPY formulation with one LMI per row, as the paper writes (16) and (31), have one optimum."""
-
     if plant == "arm":
         s, c, Q, R = arm.system, arm.constraints, arm.Q, arm.R
     else:
@@ -342,7 +344,6 @@ def test_the_conic_data_reach_the_optimum_of_the_reference_formulation(arm, plan
 
 def test_algorithm1_steps_reach_the_optimum_of_the_reference_formulation(arm):
     """Each (33) + (42) step of Algorithm 1 as conic data has the α of the CVXPY formulation (same x_j, X_{j−1})."""
-
     table = lm.design_offline_table(
         arm.system, arm.constraints, arm.Q, arm.R, tau=arm.tau, alpha_max=arm.alpha_max, n_ellipsoids=4
     )
