@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from ._validation import FloatArray, as_float_array, as_integer, as_matrix, as_vector, frozen, require_type
 from .errors import ArgumentError, DimensionError
@@ -189,7 +189,7 @@ class Constraints:
         keep: list[int] = []
         W = np.hstack([self.C, self.D])
         for i, w in enumerate(W):
-            if not any(_same_up_to_sign(w, W[j]) for j in keep):
+            if not keep or not np.any(_same_up_to_sign(w, W[keep])):
                 keep.append(i)
         return self.C[keep], self.D[keep]
 
@@ -217,9 +217,11 @@ class Constraints:
         return f"Constraints(r={self.r}, n={self.n}, m={self.m})"
 
 
-def _same_up_to_sign(a: FloatArray, b: FloatArray) -> bool:
-    atol = SAME_ROW_RTOL * float(np.abs(a).max())
-    return bool(np.allclose(a, b, rtol=SAME_ROW_RTOL, atol=atol) or np.allclose(a, -b, rtol=SAME_ROW_RTOL, atol=atol))
+def _same_up_to_sign(a: FloatArray, rows: FloatArray) -> NDArray[np.bool_]:
+    """For each row b of ``rows``: ``np.allclose(a, ±b)`` with rtol SAME_ROW_RTOL, atol relative to max |a|."""
+    tol = SAME_ROW_RTOL * float(np.abs(a).max()) + SAME_ROW_RTOL * np.abs(rows)
+    same = np.all(np.abs(a - rows) <= tol, axis=1)
+    return np.asarray(same | np.all(np.abs(a + rows) <= tol, axis=1))
 
 
 def _expand_bounds(name: str, bounds: object, size: int) -> list[float | None]:

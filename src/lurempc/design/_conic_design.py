@@ -40,7 +40,6 @@ from ..system import LureSystem
 
 __all__ = [
     "DESIGN_SETTINGS", "ConicAnswer", "solve_max_volume", "solve_nested", "solve_inscribed", "riccati_coordinates",
-    "distinct_rows",
 ]  # fmt: skip
 
 DESIGN_SETTINGS: dict[str, Any] = {"verbose": False, "direct_solve_method": "faer", "max_threads": 1}
@@ -291,13 +290,13 @@ def _row_cones(V: Layout, C: FloatArray, D: FloatArray, K: FloatArray | None) ->
     return blocks
 
 
-def _scalar_rows(V: Layout, W: FloatArray) -> ConeBlock:
-    """``1 − ε − wᵢᵀ X wᵢ ≥ 0`` for every row wᵢ of W."""
+def _scalar_rows(V: Layout, W: FloatArray, rhs: float = 1.0 - EPS) -> ConeBlock:
+    """``rhs − wᵢᵀ X wᵢ ≥ 0`` for every row wᵢ of W (rhs = 1 − ε for the designs)."""
     r, n = W.shape
     ww = np.einsum("ri,rj->rij", W, W).reshape(r, n * n)
     rr, ij = np.nonzero(ww)
     F = Affine(rr, V.X.ravel()[ij], ww[rr, ij], np.zeros((r, 1)))
-    return _nonnegative(_constant(np.full((r, 1), 1.0 - EPS)) - F)
+    return _nonnegative(_constant(np.full((r, 1), rhs)) - F)
 
 
 def _log_det_cones(V: Layout) -> tuple[list[ConeBlock], FloatArray]:
@@ -315,23 +314,6 @@ def _log_det_cones(V: Layout) -> tuple[list[ConeBlock], FloatArray]:
     q = np.zeros(V.n_vars)
     q[V.t] = -1.0
     return blocks, q
-
-
-def distinct_rows(constraints: Constraints) -> tuple[FloatArray, FloatArray]:
-    """The rows (C, D) with each ±pair kept once (|w x| ≤ 1 is one condition on an ellipsoid).
-
-    The test of :meth:`Constraints.lmi_rows` (rows equal or opposite to rtol 1e-12, atol
-    1e-15), on all pairs at once.
-    """
-    W = np.hstack([constraints.C, constraints.D])
-    tol = 1e-15 + 1e-12 * np.abs(W)[None, :, :]
-    same = np.all(np.abs(W[:, None, :] - W[None, :, :]) <= tol, axis=2)
-    same |= np.all(np.abs(W[:, None, :] + W[None, :, :]) <= tol, axis=2)
-    keep: list[int] = []
-    for i in range(W.shape[0]):
-        if not np.any(same[i, keep]):
-            keep.append(i)
-    return constraints.C[keep], constraints.D[keep]
 
 
 # -- the problem and its answer -----------------------------------------------------------
@@ -406,7 +388,7 @@ def solve_max_volume(
         The status in CVXPY's words (:data:`lurempc._solver.CLARABEL_STATUS`); X, Y, α are
         None unless a finite answer came back. The caller verifies it.
     """
-    C, D = distinct_rows(constraints)
+    C, D = constraints.lmi_rows()
     V = _layout(system.n, system.m, with_Y=K is None, stacked=_stacked_count(D, K))
     blocks = [_decrease_lmi(V, system, tau, halves, K), *_row_cones(V, C, D, K)]
     if alpha_max is not None:
@@ -432,7 +414,7 @@ def solve_nested(
     :func:`lurempc.design._sdp.build_problem` with ``objective="min_alpha"``, ``with_point`` and
     ``with_nesting``.
     """
-    C, D = distinct_rows(constraints)
+    C, D = constraints.lmi_rows()
     n = system.n
     V = _layout(n, system.m, with_Y=True, stacked=_stacked_count(D, None), log_det=False)
     Xv = _unknowns(V.X)
@@ -450,15 +432,9 @@ def solve_nested(
 def solve_inscribed(rows: FloatArray, solver_options: dict[str, Any] | None = None) -> ConicAnswer:
     """The largest centred ellipsoid {xᵀX⁻¹x ≤ 1} in the polytope {|cᵢx| ≤ 1}: maximise log det X
     s.t. cᵢᵀ X cᵢ ≤ 1 for every row cᵢ of ``rows`` (bounded only if the rows span ℝⁿ)."""
-    n = rows.shape[1]
-    V = _layout(n, 0, with_Y=False, stacked=0)
-    r = rows.shape[0]
-    ww = np.einsum("ri,rj->rij", rows, rows).reshape(r, n * n)
-    rr, ij = np.nonzero(ww)
-    F = Affine(rr, V.X.ravel()[ij], ww[rr, ij], np.zeros((r, 1)))
+    V = _layout(rows.shape[1], 0, with_Y=False, stacked=0)
     log_det, q = _log_det_cones(V)
-    blocks = [_nonnegative(_constant(np.ones((r, 1))) - F), *log_det]
-    return _solve(V, _assemble(V, blocks, q), solver_options)
+    return _solve(V, _assemble(V, [_scalar_rows(V, rows, rhs=1.0), *log_det], q), solver_options)
 
 
 # -- coordinates --------------------------------------------------------------------------
@@ -473,7 +449,7 @@ def riccati_coordinates(system: LureSystem, constraints: Constraints) -> FloatAr
     real Schur form). Returns None where it does not exist ((A, B) not stabilisable or
     (A, C) not detectable, e.g. no state rows and a marginally stable A).
     """
-    C, D = distinct_rows(constraints)
+    C, D = constraints.lmi_rows()
     n = system.n
     Rw = D.T @ D + 1e-6 * np.eye(system.m)
     H = np.block([[system.A, -system.B @ np.linalg.solve(Rw, system.B.T)], [-(C.T @ C), -system.A.T]])

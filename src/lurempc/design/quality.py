@@ -27,11 +27,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._problem import check_problem
+from .._solver import OK_STATUSES
 from .._validation import FloatArray, as_matrix, as_symmetric, frozen
 from ..constraints import Constraints
 from ..errors import DesignWarning
 from ..system import LureSystem
-from ._conic_design import distinct_rows, solve_inscribed
+from ._conic_design import solve_inscribed
 
 __all__ = ["DesignCoverage", "design_coverage", "warn_if_poor", "POOR_EXTENT"]
 
@@ -128,7 +129,7 @@ def design_coverage(system: LureSystem, constraints: Constraints, X: ArrayLike, 
     check_problem(system, constraints, what="design_coverage")
     X = as_symmetric("X", X, system.n, definite="pd")
     K = as_matrix("K", K, (system.m, system.n))
-    C, D = distinct_rows(constraints)
+    C, D = constraints.lmi_rows()
     is_state = ~np.any(D != 0.0, axis=1)
     Cs = C[is_state]
     labels = [_label(c, system.state_names) for c in Cs]
@@ -156,7 +157,7 @@ def _volume_ratio(Cs: FloatArray, X: FloatArray) -> float | None:
         ans = solve_inscribed(Cs)
     except Exception:  # a diagnostic only: no ratio rather than no design
         return None
-    if ans.X is None or ans.status not in ("optimal", "optimal_inaccurate"):
+    if ans.X is None or ans.status not in OK_STATUSES:
         return None
     X_max = ans.X
     rows = np.einsum("ij,jk,ik->i", Cs, X_max, Cs)
