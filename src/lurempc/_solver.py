@@ -5,9 +5,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .errors import ArgumentError, ArgumentTypeError
+from .errors import ArgumentError, ArgumentTypeError, InfeasibleError, SolverError
 
-__all__ = ["CLARABEL_STATUS", "OK_STATUSES", "INFEASIBLE_STATUSES", "check_solver_options", "clarabel_settings"]
+__all__ = [
+    "CLARABEL_STATUS", "OK_STATUSES", "INFEASIBLE_STATUSES", "check_solver_options", "clarabel_settings",
+    "solver_failure", "check_status",
+]  # fmt: skip
 
 CLARABEL_STATUS = {
     "Solved": "optimal",
@@ -77,3 +80,30 @@ def clarabel_settings(*layers: dict[str, Any]) -> Any:
             except (TypeError, ValueError, OverflowError) as exc:
                 raise ArgumentError(f"solver_options[{key!r}] = {value!r} is not accepted by Clarabel: {exc}") from exc
     return s
+
+
+_HINT = (
+    "The problem may be badly scaled or nearly infeasible: try another tau, check the units of the data, "
+    "or loosen solver_options (e.g. {'max_iter': 500})."
+)
+
+
+def solver_failure(what: str, exc: BaseException) -> SolverError:
+    """The :class:`SolverError` for an exception raised inside a solve (chain it with ``from exc``)."""
+    return SolverError(
+        f"{what}: Clarabel stopped without a solution ({type(exc).__name__}: {str(exc)[:200]}). {_HINT}",
+        status="solver_error",
+    )
+
+
+def check_status(status: str, what: str) -> None:
+    """Raise :class:`InfeasibleError` for an infeasible status, :class:`SolverError` for any other
+    status without a solution worth verifying (not in :data:`OK_STATUSES`)."""
+    if status in INFEASIBLE_STATUSES:
+        raise InfeasibleError(
+            f"{what}: the LMIs are infeasible (solver status {status!r}). "
+            "Try another tau, looser constraints, or a state closer to the origin.",
+            status=status,
+        )
+    if status not in OK_STATUSES:
+        raise SolverError(f"{what}: Clarabel stopped with status {status!r}. {_HINT}", status=status)

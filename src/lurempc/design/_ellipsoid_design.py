@@ -14,7 +14,7 @@ from scipy.optimize import minimize_scalar
 from .. import lmi
 from .._logging import LOGGER, progress
 from .._problem import check_problem
-from .._solver import INFEASIBLE_STATUSES, OK_STATUSES
+from .._solver import check_status, solver_failure
 from .._validation import FloatArray, positive_scalar, shape_matrix, symmetric
 from ..certify import SOLVE_MARGIN, Certificate, certify, row_values
 from ..constraints import Constraints
@@ -271,16 +271,12 @@ def checked_answer(solve: Callable[[], ConicAnswer], what: str) -> tuple[FloatAr
     try:
         ans = solve()
     except Exception as exc:  # Clarabel signals bad data with a plain Exception
-        detail = f"{type(exc).__name__}: {str(exc)[:200]}"
-        raise SolverError(f"{what}: {_SOLVER_STOPPED} ({detail})", status="solver_error") from exc
-    if ans.status in INFEASIBLE_STATUSES:
-        raise InfeasibleError(
-            f"{what}: the LMIs are infeasible (solver status {ans.status!r}). "
-            "Try another tau, looser constraints, or a state closer to the origin.",
-            status=ans.status,
+        raise solver_failure(what, exc) from exc
+    check_status(ans.status, what)
+    if ans.X is None or ans.alpha is None:
+        raise SolverError(
+            f"{what}: Clarabel reported {ans.status!r} but returned no finite solution", status=ans.status
         )
-    if ans.status not in OK_STATUSES or ans.X is None or ans.alpha is None:
-        raise SolverError(f"{what}: {_SOLVER_STOPPED} (status {ans.status!r})", status=ans.status)
     return ans.X, ans.Y, ans.alpha, ans.status
 
 
@@ -290,12 +286,6 @@ def answer_gain(X: FloatArray, Y: FloatArray | None, what: str) -> FloatArray:
         return np.asarray(np.linalg.solve(X, np.asarray(Y).T).T)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise SolverError(f"{what}: the solver's X is singular: not a certificate", status="solver_error") from exc
-
-
-_SOLVER_STOPPED = (
-    "Clarabel stopped without a usable solution. The problem may be badly scaled or nearly infeasible: "
-    "try another tau, check the units of the data, or loosen solver_options (e.g. {'max_iter': 500})"
-)
 
 
 def one_or_two_solves(

@@ -27,11 +27,11 @@ import cvxpy as cp
 import numpy as np
 
 from .. import lmi
-from .._solver import INFEASIBLE_STATUSES, OK_STATUSES, check_solver_options
+from .._solver import check_solver_options, check_status, solver_failure
 from .._validation import FloatArray, symmetric
 from ..certify import SOLVE_MARGIN
 from ..constraints import Constraints
-from ..errors import ArgumentError, InfeasibleError, SolverError
+from ..errors import ArgumentError, SolverError
 from ..system import LureSystem
 
 __all__ = ["LmiProblem", "SolveInfo", "build_problem", "solve", "solve_problem", "values", "SOLVER"]
@@ -145,22 +145,10 @@ def solve_problem(problem: cp.Problem, *, what: str, solver_options: dict[str, A
             warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
             problem.solve(solver=SOLVER, **options)
     except Exception as exc:  # Clarabel signals bad data with a plain Exception; CVXPY with its SolverError
-        raise SolverError(
-            f"{what}: Clarabel stopped without a solution ({type(exc).__name__}: {str(exc)[:200]}). The problem "
-            "may be badly scaled or nearly infeasible: try another tau, check the units of the data, or "
-            "loosen solver_options (e.g. {'max_iter': 500}).",
-            status="solver_error",
-        ) from exc
+        raise solver_failure(what, exc) from exc
     elapsed = time.perf_counter() - t0
     status = str(problem.status)
-    if status in INFEASIBLE_STATUSES:
-        raise InfeasibleError(
-            f"{what}: the LMIs are infeasible (solver status {status!r}). "
-            "Try another tau, looser constraints, or a state closer to the origin.",
-            status=status,
-        )
-    if status not in OK_STATUSES:
-        raise SolverError(f"{what}: the solver returned status {status!r}", status=status)
+    check_status(status, what)
     stats = problem.solver_stats
     return SolveInfo(
         status=status,
