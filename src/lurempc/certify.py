@@ -30,7 +30,7 @@ the sector holds.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
@@ -93,7 +93,8 @@ class Certificate:
     nesting_margin: float | None = None
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
+        for name in _MARGIN_NAMES:  # not asdict(self): it deep-copies, at every online step
+            value = getattr(self, name)
             if value is None and name in ("inclusion_margin", "nesting_margin"):
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
@@ -134,6 +135,9 @@ class Certificate:
                 margins={k: v for k, v in self.as_dict().items() if v is not None},
             )
         return self
+
+
+_MARGIN_NAMES = tuple(f.name for f in fields(Certificate))
 
 
 def row_values(constraints: Constraints, X: FloatArray, K: FloatArray, system: LureSystem | None = None) -> FloatArray:

@@ -212,7 +212,7 @@ static double min_eig(double *A, int k, double cap) {
      * 1e-12 of the spectral scale (the starting point's shift) */
     if (!isfinite(lo) || !isfinite(hi)) return NAN;
     double scale = fmax(fabs(lo), fabs(hi));
-    double tol = hi < 0.0 ? 1e-7 * fabs(hi) : 1e-12 * (scale > 0 ? scale : 1.0);
+    double tol = hi < 0.0 ? 1e-5 * fabs(hi) : 1e-12 * (scale > 0 ? scale : 1.0);
     for (int guard = 0; guard < 200 && hi - lo > tol; guard++) {
         double mid = 0.5 * (lo + hi);
         if (sturm_count(d, e, k, mid) >= 1) hi = mid; else lo = mid;
@@ -409,16 +409,20 @@ static int factorize(work *w) {
 static void gram_block(work *w, int b) {
     int kb = w->k[b], n2 = kb * kb, o = w->off[b], N = w->N, km2 = w->km2;
     const double *R = w->RZ + o, *Li = w->LiS + o;
+    double *restrict LiT = w->W2; /* Li' (upper triangular): row p holds Li[p.., p], contiguous */
+    for (int p = 0; p < kb; p++)
+        for (int cc = 0; cc < kb; cc++) LiT[p * kb + cc] = Li[cc * kb + p];
     for (int j = 0; j < N; j++) {
         if (!NZ(w, b, j)) continue;
         double *Gj = w->G + (size_t)j * km2, *W1 = w->W1;
-        /* W1 = F_j Li' : W1[a, c] = sum_p F_j[a, p] Li[c, p], p <= c (nonzeros of F_j only) */
+        /* W1 = F_j Li' : W1[a, c] = sum_p F_j[a, p] Li'[p, c], p <= c (nonzeros of F_j only) */
         memset(W1, 0, sizeof(double) * n2);
         for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) {
             int a = w->sp_idx[q] / kb, p = w->sp_idx[q] % kb;
             double f = w->sp_val[q];
             double *restrict row = W1 + a * kb;
-            for (int cc = p; cc < kb; cc++) row[cc] += f * Li[cc * kb + p];
+            const double *restrict lt = LiT + p * kb;
+            for (int cc = p; cc < kb; cc++) row[cc] += f * lt[cc];
         }
         /* Gj = R' W1 : Gj[a, cc] = sum_{p >= a} R[p, a] W1[p, cc] */
         for (int a = 0; a < kb; a++) {
