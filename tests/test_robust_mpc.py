@@ -227,6 +227,54 @@ def test_without_a_compiler_clarabel_solves_every_step(arm, monkeypatch):
         _mpc(arm, solver="ipm")
 
 
+def test_large_plants_solve_with_the_chordal_decomposition(arm, nominal, monkeypatch):
+    """Above IPM_MAX_STATES "auto" rebuilds (33) at each step in the previous certificate's
+    coordinates (here forced on the arm): no fallback, Theorem 3's properties, the paper's
+    J(2.5), and α_1 equal to the IPM's (the same x_1; later states differ by K_k's ~1e-3)."""
+    monkeypatch.setattr(robust_mpc, "IPM_MAX_STATES", 2)
+    mpc = _mpc(arm)
+    assert mpc.backend == "clarabel_chordal" and "chordal" in mpc.backend_note
+    tr = _run(arm, mpc)
+    assert {i["solver"] for i in tr.step_info[1:] if i["source"] == "sdp"} == {"clarabel_chordal"}
+    assert tr.fallbacks == 0
+    _check_theorem3(tr)
+    ref = np.array([i["alpha"] for i in nominal[1].step_info])
+    got = np.array([i["alpha"] for i in tr.step_info])
+    assert got[:2] == pytest.approx(ref[:2], rel=ALPHA_RTOL)
+    assert tr.final_cost == pytest.approx(J_REF, rel=J_RTOL)
+
+
+@pytest.mark.parametrize("name", list(STATES))
+def test_chordal_step_is_the_optimum_of_33(arm, halves, name):
+    """One rebuilt step in the coordinates of a previous certificate X_{k−1} (that of the
+    first step from x0): α, X and K equal the CVXPY reference formulation's, mapped back to the
+    plant's coordinates, and the answer verifies."""
+    from lurempc._problem import check_problem
+    from lurempc.certify import OnlineVerifier
+    from lurempc.control._chordal33 import ChordalProblem33
+
+    mpc = _mpc(arm)
+    X_prev = np.asarray(mpc.law(0.0, arm.x0).info["X"])
+    rows = check_problem(arm.system, arm.constraints, what="test")
+    chordal = ChordalProblem33(arm.system, rows, tau=arm.tau, Q_half=halves[0], R_half=halves[1])
+    x = np.array(STATES[name])
+    lp = sdp.build_problem(
+        arm.system, arm.constraints, tau=arm.tau, objective="min_alpha", Q_half=halves[0], R_half=halves[1],
+        with_point=True,
+    )  # fmt: skip
+    lp.point.value = x
+    sdp.solve(lp, what="reference")
+    Xc, Kc, ac = sdp.values(lp)
+    sol = chordal.solve(x, X_previous=X_prev)
+    assert sol.status == "optimal"
+    assert sol.alpha == pytest.approx(ac, rel=ALPHA_RTOL)
+    assert np.linalg.norm(sol.X - Xc) <= X_RTOL * np.linalg.norm(Xc)
+    assert np.linalg.norm(sol.K - Kc) <= K_RTOL * np.linalg.norm(Kc)
+    verifier = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=halves[0], R_half=halves[1])
+    _, cert, _ = verifier.certify_solution(sol.X, sol.Y, sol.alpha, x)
+    assert cert.ok
+
+
 def nominal_cost_until(arm, t_final):
     return _run(arm, _mpc(arm, solver="clarabel"), t_final=t_final).final_cost
 

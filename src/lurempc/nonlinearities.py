@@ -30,7 +30,7 @@ together, one member per row, by ``type(member).stack(members)`` (a :class:`Memb
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -189,7 +189,7 @@ class SectorNonlinearity:
 
     def stack_key(self) -> Hashable:
         """Members with equal keys can be evaluated together by one :meth:`stack` (here: the same object)."""
-        return (type(self), id(self))
+        return cast(Hashable, (type(self), id(self)))  # mypy ≥ 2 does not see a tuple with a type as Hashable
 
     @classmethod
     def stack(cls, members: Sequence[SectorNonlinearity]) -> MemberStack:

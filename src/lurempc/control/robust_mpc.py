@@ -16,9 +16,11 @@ coordinates scaled by the first solution and by α_{k−1} (an exact change of v
 
 * **Solvers.** From the second step of a run, a dense interior-point method in C
   (:mod:`lurempc.control._ipm33`, compiled at first use and cached on disk), started at
-  the scaled previous certificate. Clarabel (:mod:`lurempc.control._conic`) solves the
-  first problem of a run, every problem when no C compiler exists or ``solver="clarabel"``,
-  and any problem where the IPM gives nothing acceptable. ``info["solver"]`` says which.
+  the scaled previous certificate; for n > ``IPM_MAX_STATES``, Clarabel on data rebuilt at
+  each step with its chordal decomposition (:mod:`lurempc.control._chordal33`). Clarabel
+  on the data built once (:mod:`lurempc.control._conic`) solves the first problem of a
+  run, every problem when no C compiler exists or ``solver="clarabel"``, and any problem
+  where the first solver gives nothing acceptable. ``info["solver"]`` says which.
 * **Acceptance** (:mod:`lurempc.control._online`). Every answer, whatever the solver's
   status, is verified (:class:`lurempc.certify.OnlineVerifier`: the margins of
   :func:`lurempc.certify.certify`) and applied only if α_k ≤ α_{k−1}(1 + ROW_TOL).
@@ -60,6 +62,7 @@ from ..ellipsoid import Ellipsoid
 from ..errors import ArgumentError, InfeasibleStateError, MissingDependencyError, SolverError, VerificationError
 from ..system import LureSystem
 from ._blocks33 import build_blocks
+from ._chordal33 import ChordalProblem33
 from ._conic import ConicSolution, Problem33
 from ._ipm33 import IPM33, load_library
 from ._online import CONVERGED_STATUSES, Applied, CertifiedLaw, StepTimer, choose, now, state
@@ -139,9 +142,11 @@ class RobustMPC:
         Budget of one ``law`` call from the second on, in seconds of wall time (see Notes).
     solver : {"auto", "ipm", "clarabel"}
         The online solver from the second step of a run: "auto" (default) the compiled
-        IPM where a C compiler exists and n ≤ ``IPM_MAX_STATES``, else Clarabel; "ipm" the IPM
-        or an error;
-        "clarabel" Clarabel only. The first problem of a run is always Clarabel's.
+        IPM where a C compiler exists and n ≤ ``IPM_MAX_STATES``; for larger n Clarabel on
+        data rebuilt at each step, with its chordal decomposition, in the coordinates of the
+        previous certificate (:mod:`lurempc.control._chordal33`); else Clarabel on the data
+        built once. "ipm" the IPM or an error; "clarabel" Clarabel on the data built once
+        only. The first problem of a run is always Clarabel's, on the data built once.
 
     Notes
     -----
@@ -158,7 +163,7 @@ class RobustMPC:
     ``fallback``              True when nothing new was accepted ("scaled", "previous")
     ``fallback_reason``       None, or "deadline", "solver_error", "no_answer",
                               "unverified", "alpha_increase", "not_better"
-    ``solver``                "ipm", "clarabel" (the last solver run) or None
+    ``solver``                "ipm", "clarabel_chordal", "clarabel" (the last solver run) or None
     ``status``, ``iterations``, ``solver_time``
                               its status in CVXPY's words ("frozen", "skipped"), totals
     ``solver_error``          None, or "<solver>: <exception type>: <message>"
@@ -245,6 +250,11 @@ class RobustMPC:
             system, rows, tau=self.tau, Q_half=self._Qh, R_half=self._Rh, settings=options, blocks=blocks
         )
         self._ipm, self.backend_note = self._make_ipm(blocks, solver, system.n)
+        self._chordal = None
+        if solver == "auto" and system.n > IPM_MAX_STATES:
+            self._chordal = ChordalProblem33(
+                system, rows, tau=self.tau, Q_half=self._Qh, R_half=self._Rh, settings=options
+            )
         self._verifier = OnlineVerifier(system, constraints, self.tau, Q_half=self._Qh, R_half=self._Rh)
         self.reset()
 
@@ -253,7 +263,10 @@ class RobustMPC:
         if solver == "clarabel":
             return None, "Clarabel (solver='clarabel')"
         if solver == "auto" and n > IPM_MAX_STATES:
-            return None, f"Clarabel (n = {n} > {IPM_MAX_STATES}: the dense IPM is slower there)"
+            return None, (
+                f"Clarabel with its chordal decomposition, rebuilt at each step (n = {n} > {IPM_MAX_STATES}: "
+                "the dense IPM is slower there)"
+            )
         lib, note = load_library()
         ipm = None
         if lib is not None:
@@ -272,8 +285,11 @@ class RobustMPC:
 
     @property
     def backend(self) -> str:
-        """The online solver from the second step on: "ipm" or "clarabel" (``backend_note`` says why)."""
-        return "clarabel" if self._ipm is None else "ipm"
+        """The online solver from the second step on: "ipm", "clarabel_chordal" or "clarabel"
+        (``backend_note`` says why)."""
+        if self._ipm is not None:
+            return "ipm"
+        return "clarabel" if self._chordal is None else "clarabel_chordal"
 
     def reset(self) -> None:
         """Forget the certificate in force, the freeze, the scaling and the timings of the last run."""
@@ -337,7 +353,7 @@ class RobustMPC:
     def _solve(self, xk: FloatArray, prev: Applied, scaled: Applied | None, t0: float) -> _Step:
         """Run the online solvers in turn until one gives an acceptable answer (see the module notes)."""
         step = _Step()
-        solvers = ["ipm", "clarabel"] if self._ipm is not None else ["clarabel"]
+        solvers = [self.backend, "clarabel"] if self.backend != "clarabel" else ["clarabel"]
         if self.deadline is not None:
             solvers = solvers[:1]  # no time for a second solver
         for name in solvers:
@@ -371,6 +387,8 @@ class RobustMPC:
                 sol = self._ipm.solve(
                     xk, scale=prev.alpha, start=start, time_limit=limit, iter_time=self._timer.iteration("ipm")
                 )
+            elif name == "clarabel_chordal" and self._chordal is not None:
+                sol = self._chordal.solve(xk, X_previous=prev.X, time_limit=limit)
             else:
                 sol = self._clarabel.solve(xk, scale=prev.alpha, time_limit=limit)
         except BaseException as exc:

@@ -404,10 +404,11 @@ def solve_nested(
     tau: float,
     halves: tuple[FloatArray, FloatArray],
     point: FloatArray,
-    X_outer: FloatArray,
+    X_outer: FloatArray | None,
     solver_options: dict[str, Any] | None = None,
 ) -> ConicAnswer:
-    """Problem (33) at ``point`` with the nesting (42) under ``X_outer`` (Algorithm 1, step 3).
+    """Problem (33) at ``point`` with the nesting (42) under ``X_outer`` (Algorithm 1, step 3;
+    without it if ``X_outer`` is None: the online step of Theorem 3).
 
     Minimise α subject to (26) ⪰ εI, (27) for every row, (33b) ``[[1, xᵀ/√(1−ε)], [·, X]] ⪰ 0``,
     ``X_outer − X ⪰ εI``, ``X ⪰ εI`` and ``α ≥ ε``: the feasible set of
@@ -421,7 +422,8 @@ def solve_nested(
     x = (np.asarray(point, dtype=float) / np.sqrt(1.0 - EPS))[None, :]
     blocks = [_decrease_lmi(V, system, tau, halves, None), *_row_cones(V, C, D, None)]
     blocks.append(_psd(_block_matrix([[_constant([[1.0]]), _constant(x)], [None, Xv]])))
-    blocks.append(_psd(_minus_eps(_constant(X_outer) - Xv)))
+    if X_outer is not None:
+        blocks.append(_psd(_minus_eps(_constant(X_outer) - Xv)))
     blocks.append(_psd(_minus_eps(Xv)))
     blocks.append(_nonnegative(_alpha_times(V, [[1.0]]) - _constant([[EPS]])))
     q = np.zeros(V.n_vars)
