@@ -15,11 +15,15 @@ For each size, in the same run and interleaved over ``--rounds`` rounds (medians
   ``[[U, L], [Lᵀ, X]] ⪰ 0, diag U ≤ 1`` (the strongest plain formulation);
 * Theorem 2, problem (31) at τ = 2.68, α ≤ 5: ``design_terminal_region`` against the same two;
 * the τ search of Remark 1 for Theorem 2 (``design_terminal_region`` without τ; in Theorem 1 τ
-  is redundant) against the stacked script solved at the same τ values the library tried (``--search-max`` limits n);
+  is redundant) against both scripts solved at the same τ values the library tried
+  (``--search-max`` limits n);
 * Algorithm 1 with N = 15 ellipsoids at the same points (``--table-max`` limits n):
-  ``design_offline_table`` against a plain script ((31), then (33) with (42) for each j);
+  ``design_offline_table`` against both plain scripts ((31), then (33) with (42) for each j);
 * one online step of Theorem 3 (``RobustMPC.law`` at a new sample) against rebuilding (33)
-  with CVXPY at each step (``--online-max`` limits n).
+  with CVXPY at each step, both ways (``--online-max`` limits n).
+
+The per-row script runs up to ``--per-row-max``. For each problem the run ends with the
+smallest speed-up over the sizes n ≥ 8 against each plain script.
 
 The plain scripts use the library's margins (ε I on the strict LMIs, 1 − ε on the rows) so
 that the optima are comparable; "Δ" is the relative difference of log det X (α for the online
@@ -35,6 +39,7 @@ Run:  python benchmarks/scaling.py [--sizes 4 8 12 16 20 24] [--random 8 16] [--
 from __future__ import annotations
 
 import argparse
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -130,14 +135,16 @@ def plain_design(pl: Plant, tau: float, *, stacked: bool, cost: bool) -> float:
     return float(np.linalg.slogdet(X.value)[1]) if X.value is not None else -np.inf
 
 
-def plain_step(pl: Plant, tau: float, x: np.ndarray, X_outer: np.ndarray | None = None) -> tuple[float, np.ndarray]:
+def plain_step(
+    pl: Plant, tau: float, x: np.ndarray, X_outer: np.ndarray | None = None, *, stacked: bool = True
+) -> tuple[float, np.ndarray]:
     """(33) at x (with the nesting (42) under X_outer if given), rebuilt in CVXPY; (α, X)."""
     s = pl.system
     n = s.n
     X, Y, a = cp.Variable((n, n), symmetric=True), cp.Variable((s.m, n)), cp.Variable()
     M = _decrease(s, X, Y, a, tau, pl.Q, pl.R)
     cons = [0.5 * (M + M.T) >> EPS * np.eye(M.shape[0]), a >= EPS, X >> EPS * np.eye(n)]
-    cons += _rows(pl.constraints, X, Y, stacked=True)
+    cons += _rows(pl.constraints, X, Y, stacked=stacked)
     xr = (x / np.sqrt(1.0 - EPS)).reshape(-1, 1)
     W = cp.bmat([[np.ones((1, 1)), xr.T], [xr, X]])
     cons.append(0.5 * (W + W.T) >> 0)
@@ -149,6 +156,14 @@ def plain_step(pl: Plant, tau: float, x: np.ndarray, X_outer: np.ndarray | None 
         return np.inf, np.eye(n)
     np.linalg.solve(X.value, Y.value.T)  # K, as a user would
     return float(a.value), np.asarray(X.value)
+
+
+def _or_minus_inf(solve: Callable[[], float]) -> float:
+    """log det X, or −inf where Clarabel fails (as it does at many infeasible τ): a plain search scores it so."""
+    try:
+        return solve()
+    except cp.error.SolverError:
+        return -np.inf
 
 
 # -- the cases ----------------------------------------------------------------------------
@@ -181,23 +196,48 @@ def design_cases(pl: Plant, per_row: bool) -> dict[str, dict[str, Callable[[], f
     return cases
 
 
-def tau_search_case(pl: Plant) -> dict[str, Callable[[], float]]:
+class _Rejected(logging.Handler):
+    """Collects the τ values the library's search rejected (its DEBUG records "tau=… rejected")."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.DEBUG)
+        self.taus: list[float] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if "rejected" in str(record.msg) and isinstance(record.args, tuple) and len(record.args) >= 2:
+            self.taus.append(float(record.args[1]))  # type: ignore[arg-type]
+
+
+def tau_search_case(pl: Plant, per_row: bool) -> dict[str, Callable[[], float]]:
+    """The library's search, then the plain scripts at every τ it tried: the feasible ones
+    (``tau_search``) and the rejected ones (infeasible or failed: a plain search meets them too)."""
     s, c = pl.system, pl.constraints
     tried: list[float] = []
 
     def library() -> float:
-        d = lm.design_terminal_region(s, c, pl.Q, pl.R, alpha_max=ALPHA_MAX)
-        tried[:] = [t for t, _ in d.tau_search]
+        logger, handler = logging.getLogger("lurempc"), _Rejected()
+        level = logger.level
+        logger.addHandler(handler)
+        logger.setLevel(logging.DEBUG)
+        try:
+            d = lm.design_terminal_region(s, c, pl.Q, pl.R, alpha_max=ALPHA_MAX)
+        finally:
+            logger.removeHandler(handler)
+            logger.setLevel(level)
+        tried[:] = [t for t, _ in d.tau_search] + handler.taus
         return d.log_det
 
-    def plain() -> float:
+    def plain(stacked: bool) -> float:
         taus = tried or list(np.logspace(-2, 2, 21))
-        return max(plain_design(pl, t, stacked=True, cost=True) for t in taus)
+        return max(_or_minus_inf(lambda t=t: plain_design(pl, t, stacked=stacked, cost=True)) for t in taus)
 
-    return {"library": library, "stacked": plain}
+    cases = {"library": library, "stacked": lambda: plain(True)}
+    if per_row:
+        cases["per row"] = lambda: plain(False)
+    return cases
 
 
-def table_case(pl: Plant, n_ellipsoids: int = 15) -> dict[str, Callable[[], float]]:
+def table_case(pl: Plant, per_row: bool, n_ellipsoids: int = 15) -> dict[str, Callable[[], float]]:
     s, c = pl.system, pl.constraints
     E0 = lm.design_terminal_region(s, c, pl.Q, pl.R, tau=TAU_2, alpha_max=ALPHA_MAX)
     w, V = np.linalg.eigh(E0.X)
@@ -209,17 +249,20 @@ def table_case(pl: Plant, n_ellipsoids: int = 15) -> dict[str, Callable[[], floa
                                     points=points)  # fmt: skip
         return float(t.alpha[-1])
 
-    def plain() -> float:
-        plain_design(pl, TAU_2, stacked=True, cost=True)  # E_0 (its X is E0's to the solver's accuracy)
+    def plain(stacked: bool) -> float:
+        plain_design(pl, TAU_2, stacked=stacked, cost=True)  # E_0 (its X is E0's to the solver's accuracy)
         X_prev, a = E0.X, np.inf
         for xj in points:
-            a, X_prev = plain_step(pl, TAU_2, xj, X_prev)
+            a, X_prev = plain_step(pl, TAU_2, xj, X_prev, stacked=stacked)
         return a
 
-    return {"library": library, "stacked": plain}
+    cases = {"library": library, "stacked": lambda: plain(True)}
+    if per_row:
+        cases["per row"] = lambda: plain(False)
+    return cases
 
 
-def online_case(pl: Plant) -> tuple[dict[str, Callable[[], float]], Callable[[], None]]:
+def online_case(pl: Plant, per_row: bool) -> tuple[dict[str, Callable[[], float]], Callable[[], None]]:
     """One step at x_k = 0.97^k x_0 per round (x_0 inside E_0); the controller's first solve is not timed."""
     s, c = pl.system, pl.constraints
     E0 = lm.design_terminal_region(s, c, pl.Q, pl.R, tau=TAU_2, alpha_max=ALPHA_MAX)
@@ -235,10 +278,13 @@ def online_case(pl: Plant) -> tuple[dict[str, Callable[[], float]], Callable[[],
     def library() -> float:
         return float(mpc.law(0.1 * k[0], 0.97 ** k[0] * x0).info["alpha"])
 
-    def plain() -> float:
-        return plain_step(pl, TAU_2, 0.97 ** k[0] * x0)[0]
+    def plain(stacked: bool) -> float:
+        return plain_step(pl, TAU_2, 0.97 ** k[0] * x0, stacked=stacked)[0]
 
-    return {"library": library, "stacked": plain}, advance
+    cases = {"library": library, "stacked": lambda: plain(True)}
+    if per_row:
+        cases["per row"] = lambda: plain(False)
+    return cases, advance
 
 
 # -- the run ------------------------------------------------------------------------------
@@ -266,7 +312,7 @@ def _cells(plain: tuple[float, float], lib: tuple[float, float]) -> str:
     return f"{_time_cell(plain)} | {ratio}"
 
 
-def report(title: str, rows: list[tuple[str, int, dict]]) -> list[tuple[int, float, float]]:
+def report(title: str, rows: list[tuple[str, int, dict]]) -> list[tuple[int, float, float, float]]:
     print(f"\n### {title}\n")
     print("| plant | n | library (s) | plain stacked (s) | × vs stacked | plain per row (s) | × vs per row | Δ |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|")
@@ -279,20 +325,34 @@ def report(title: str, rows: list[tuple[str, int, dict]]) -> list[tuple[int, flo
         per = _cells(pr, lib) if pr else " | "
         print(f"| {name} | {n} | {_time_cell(lib)} | {_cells((ts, vs), lib)} | {per} | {delta} |")
         if ok and name.startswith("chain"):  # the growth exponents are fitted on the chain
-            points.append((n, lib[0], ts))
+            points.append((n, lib[0], ts, pr[0] if pr and np.isfinite(pr[1]) else np.nan))
     return points
 
 
-def exponent(points: list[tuple[int, float, float]], which: int) -> float:
-    """Slope of log(time) against log(n) over the points with n ≥ 8 (``which``: 1 library, 2 plain)."""
-    pts = [(p[0], p[which]) for p in points if p[0] >= 8]
+def smallest_ratios(rows: list[tuple[str, int, dict]]) -> str:
+    """The smallest speed-up against each plain script over the sizes n ≥ 8 (both finished)."""
+    out = []
+    for key in ("stacked", "per row"):
+        r = [
+            res[key][0] / res["library"][0]
+            for _, n, res in rows
+            if n >= 8 and key in res and np.isfinite(res[key][1]) and np.isfinite(res["library"][1])
+        ]
+        out.append(f"{key} {min(r):.1f}× ({len(r)} sizes)" if r else f"{key} —")
+    return "smallest speed-up at n ≥ 8: " + ", ".join(out)
+
+
+def exponent(points: list[tuple[int, float, float, float]], which: int) -> float:
+    """Slope of log(time) against log(n) over the points with n ≥ 8 (``which``: 1 library, 2 plain
+    stacked, 3 plain per row)."""
+    pts = [(p[0], p[which]) for p in points if p[0] >= 8 and np.isfinite(p[which])]
     if len(pts) < 2:
         return np.nan
     n, t = zip(*pts, strict=True)
     return float(np.polyfit(np.log(n), np.log(t), 1)[0])
 
 
-def figure(curves: dict[str, list[tuple[int, float, float]]], path: str) -> None:
+def figure(curves: dict[str, list[tuple[int, float, float, float]]], path: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -305,6 +365,10 @@ def figure(curves: dict[str, list[tuple[int, float, float]]], path: str) -> None
         ax.loglog(n, [p[1] for p in pts], "o-", color=colour, label=f"{title}: library ({exponent(pts, 1):.1f})")
         ax.loglog(n, [p[2] for p in pts], "s--", color=colour, alpha=0.6,
                   label=f"{title}: plain CVXPY, stacked ({exponent(pts, 2):.1f})")  # fmt: skip
+        per = [p for p in pts if np.isfinite(p[3])]
+        if per:
+            ax.loglog([p[0] for p in per], [p[3] for p in per], "^:", color=colour, alpha=0.6,
+                      label=f"{title}: plain CVXPY, per row ({exponent(pts, 3):.1f})")  # fmt: skip
     sizes = sorted({p[0] for pts in curves.values() for p in pts})
     ax.set_xticks(sizes, [str(n) for n in sizes])
     ax.minorticks_off()
@@ -323,7 +387,7 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[4, 8, 12, 16, 20, 24], help="chain sizes n (even)")
     ap.add_argument("--random", type=int, nargs="*", default=[8, 16], help="random-plant sizes n (seed 0)")
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--per-row-max", type=int, default=16, help="largest n for the per-row script")
+    ap.add_argument("--per-row-max", type=int, default=24, help="largest n for the per-row script")
     ap.add_argument("--search-max", type=int, default=12)
     ap.add_argument("--table-max", type=int, default=8)
     ap.add_argument("--online-max", type=int, default=16)
@@ -335,12 +399,15 @@ def main() -> None:
         print(f"-- {pl.name}", flush=True)
         for title, cases in design_cases(pl, pl.n <= args.per_row_max).items():
             results.setdefault(title, []).append((pl.name, pl.n, measure(cases, args.rounds)))
+        per_row = pl.n <= args.per_row_max
         if pl.n <= args.search_max:
-            results.setdefault("τ search (Theorem 2)", []).append((pl.name, pl.n, measure(tau_search_case(pl), 1)))
+            results.setdefault("τ search (Theorem 2)", []).append(
+                (pl.name, pl.n, measure(tau_search_case(pl, per_row), 1))
+            )
         if pl.n <= args.table_max:
-            results.setdefault("Algorithm 1, N = 15", []).append((pl.name, pl.n, measure(table_case(pl), 1)))
+            results.setdefault("Algorithm 1, N = 15", []).append((pl.name, pl.n, measure(table_case(pl, per_row), 1)))
         if pl.n <= args.online_max:
-            cases, advance = online_case(pl)
+            cases, advance = online_case(pl, per_row)
             results.setdefault("One online step (33)", []).append(
                 (pl.name, pl.n, measure(cases, max(args.rounds, 5), before=advance))
             )
@@ -348,7 +415,8 @@ def main() -> None:
     for title, rows in results.items():
         chain = report(title, rows)
         print(f"\ngrowth exponent on the chain (n ≥ 8): library {exponent(chain, 1):.2f}, "
-              f"plain stacked {exponent(chain, 2):.2f}")  # fmt: skip
+              f"plain stacked {exponent(chain, 2):.2f}, plain per row {exponent(chain, 3):.2f}")  # fmt: skip
+        print(smallest_ratios(rows))
         if title.startswith("Theorem"):
             curves[title] = chain
     if args.figure:
