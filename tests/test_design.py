@@ -91,6 +91,39 @@ def test_tau_search_beats_the_grid(arm, arm_terminal):
     assert s.certificate.ok
 
 
+SLOPE_RTOL = 5e-3
+"""d(log det X)/dτ from the multiplier against a central difference with h = 1e-3 τ: the
+difference's error is ~ SOLVER_RTOL·|log det X|/h plus O(h²) (measured ≤ 2e-3 on the arm)."""
+
+
+@pytest.mark.parametrize("tau", [1.0, 2.68, 5.0])
+def test_tau_slope_is_the_derivative_of_the_optimum(arm, tau):
+    """The envelope theorem: ⟨Y, ∂F/∂τ⟩ with Y the multiplier of (26) is d(log det X*)/dτ."""
+    kw = dict(theorem="Theorem 2", Q=arm.Q, R=arm.R, alpha_max=5.0)
+    d, slope = ellipsoid_design.design_and_slope(arm.system, arm.constraints, tau=tau, **kw)
+    h = 1e-3 * tau
+    up = ellipsoid_design.max_volume_design(arm.system, arm.constraints, tau=tau + h, **kw).log_det
+    down = ellipsoid_design.max_volume_design(arm.system, arm.constraints, tau=tau - h, **kw).log_det
+    assert slope == pytest.approx((up - down) / (2 * h), rel=SLOPE_RTOL, abs=1e-4)
+    assert d.certificate.ok
+
+
+def test_slope_search_needs_fewer_designs_than_the_grid(arm, monkeypatch):
+    """The search along the slope reaches at least the grid-and-Brent optimum with fewer designs;
+    a bracket whose centre is infeasible (τ = 1e-2 on the arm) falls back to the grid."""
+    args = (arm.system, arm.constraints, arm.Q, arm.R)
+    with _no_warning():
+        slope = lm.design_terminal_region(*args, alpha_max=5.0)
+        centre_infeasible = lm.design_terminal_region(*args, alpha_max=5.0, tau_bracket=(1e-4, 1.0))
+        monkeypatch.setattr(ellipsoid_design, "_slope_search", lambda *a: False)
+        grid = lm.design_terminal_region(*args, alpha_max=5.0)
+    assert slope.log_det >= grid.log_det - SOLVER_RTOL * abs(grid.log_det)
+    assert len(slope.tau_search) < len(grid.tau_search)
+    assert centre_infeasible.log_det == pytest.approx(grid.log_det, rel=SOLVER_RTOL)
+    assert len(centre_infeasible.tau_search) > len(slope.tau_search)  # the grid's, widened to τ ≈ 2.8
+    assert slope.tau == pytest.approx(grid.tau, rel=1e-2)
+
+
 class _no_warning:
     def __enter__(self):
         import warnings

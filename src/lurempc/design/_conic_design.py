@@ -326,6 +326,9 @@ class ConicAnswer:
     Y: FloatArray | None
     alpha: float | None
     iterations: int
+    tau_slope: float | None = None
+    """d(log det X)/dτ at this τ from the multiplier of (9)/(26), for the max-volume problems
+    (None otherwise, or without a finite multiplier); see :func:`solve_max_volume`."""
 
 
 def _assemble(V: Layout, blocks: list[ConeBlock], q: FloatArray) -> tuple[Any, ...]:
@@ -342,7 +345,11 @@ def _assemble(V: Layout, blocks: list[ConeBlock], q: FloatArray) -> tuple[Any, .
     return sp.csc_matrix((V.n_vars, V.n_vars)), q, A, b, cones
 
 
-def _solve(V: Layout, data: tuple[Any, ...], solver_options: dict[str, Any] | None) -> ConicAnswer:
+def _solve(
+    V: Layout, data: tuple[Any, ...], solver_options: dict[str, Any] | None, slope: ConeBlock | None = None
+) -> ConicAnswer:
+    """Solve; with ``slope`` = the rows of ∂F/∂τ of the first cone block (the decrease LMI),
+    also ``tau_slope`` = ⟨y, svec ∂F/∂τ (z*)⟩ with y the multiplier of that block."""
     import clarabel
 
     settings = clarabel_settings(DESIGN_SETTINGS, dict(solver_options or {}))
@@ -352,7 +359,13 @@ def _solve(V: Layout, data: tuple[Any, ...], solver_options: dict[str, Any] | No
     if not np.all(np.isfinite(z)) or z.size != V.n_vars:
         return ConicAnswer(status, None, None, None, int(solution.iterations))
     Y = None if V.Y is None else z[V.Y]
-    return ConicAnswer(status, symmetric(z[V.X]), Y, float(z[V.alpha]), int(solution.iterations))
+    tau_slope = None
+    if slope is not None:
+        y = np.asarray(solution.z, dtype=float)[: slope.b.size]
+        dF = -np.bincount(slope.rows, weights=slope.vals * z[slope.cols], minlength=slope.b.size)  # svec ∂F/∂τ
+        value = float(y @ dF)
+        tau_slope = value if np.isfinite(value) else None
+    return ConicAnswer(status, symmetric(z[V.X]), Y, float(z[V.alpha]), int(solution.iterations), tau_slope)
 
 
 def _stacked_count(D: FloatArray, K: FloatArray | None) -> int:
@@ -390,11 +403,35 @@ def solve_max_volume(
     """
     C, D = constraints.lmi_rows()
     V = _layout(system.n, system.m, with_Y=K is None, stacked=_stacked_count(D, K))
-    blocks = [_decrease_lmi(V, system, tau, halves, K), *_row_cones(V, C, D, K)]
+    decrease = _decrease_lmi(V, system, tau, halves, K)
+    blocks = [decrease, *_row_cones(V, C, D, K)]
     if alpha_max is not None:
         blocks.append(_nonnegative(_constant([[alpha_max]]) - _alpha_times(V, [[1.0]])))
     log_det, q = _log_det_cones(V)
-    return _solve(V, _assemble(V, blocks + log_det, q), solver_options)
+    return _solve(
+        V, _assemble(V, blocks + log_det, q), solver_options, _tau_derivative(V, system, tau, halves, K, decrease)
+    )
+
+
+def _tau_derivative(
+    V: Layout,
+    s: LureSystem,
+    tau: float,
+    halves: tuple[FloatArray, FloatArray] | None,
+    K: FloatArray | None,
+    decrease: ConeBlock,
+) -> ConeBlock:
+    """The rows of ∂F/∂τ for the decrease LMI F of (9)/(26), as ``s = b − A z`` rows (b = 0).
+
+    F is affine in τ (through N = −(Gα + (τ/2) X Hᵀ βᵀ) and τα I), so ∂F/∂τ = F(τ + 1) − F(τ),
+    exactly, with the same svec layout. By the envelope theorem the optimal log det X of
+    (16)/(31) has the derivative ⟨Y, ∂F/∂τ(X*, α*)⟩ in τ, Y ⪰ 0 the multiplier of F ⪰ 0.
+    """
+    up = _decrease_lmi(V, s, tau + 1.0, halves, K)
+    return ConeBlock(
+        (), np.concatenate([up.rows, decrease.rows]), np.concatenate([up.cols, decrease.cols]),
+        np.concatenate([up.vals, -decrease.vals]), np.zeros_like(decrease.b),
+    )  # fmt: skip
 
 
 def solve_nested(

@@ -41,6 +41,16 @@ TAU_GRID_POINTS = 9
 TAU_XATOL = 1e-3
 """Tolerance of the τ refinement, in log10(τ)."""
 
+TAU_STEP = 0.5
+"""Step of the slope search from the bracket's centre while the slope keeps its sign, in decades."""
+
+GAIN_RTOL = 1e-9
+"""The slope search stops when the estimated remaining gain of log det X, g²/(2c) with g the
+slope in log10 τ and c the curvature of the secant, is below GAIN_RTOL (1 + |log det X|)."""
+
+TAU_MAX_REFINE = 40
+"""Most refinement steps of the slope search."""
+
 INFEASIBLE_SCORE = 1e300
 """The objective the bounded scalar search sees for an infeasible τ (it needs a finite value)."""
 
@@ -70,7 +80,30 @@ def max_volume_design(
     solver_options: dict[str, Any] | None = None,
     searching: bool = False,
 ) -> FeedbackDesign:
-    """Solve (16) or (31) for a fixed τ, verify, and return the design.
+    """Solve (16) or (31) for a fixed τ, verify, and return the design (see :func:`design_and_slope`)."""
+    return design_and_slope(
+        system, constraints, tau=tau, theorem=theorem, Q=Q, R=R, alpha_max=alpha_max,
+        solver_options=solver_options, searching=searching,
+    )[0]  # fmt: skip
+
+
+def design_and_slope(
+    system: LureSystem,
+    constraints: Constraints,
+    *,
+    tau: float,
+    theorem: str,
+    Q: FloatArray | None = None,
+    R: FloatArray | None = None,
+    alpha_max: float | None = None,
+    solver_options: dict[str, Any] | None = None,
+    searching: bool = False,
+) -> tuple[FeedbackDesign, float | None]:
+    """Solve (16) or (31) for a fixed τ, verify; the design and d(log det X)/dτ at τ (or None).
+
+    The slope is the solver's, from the multiplier of (9)/(26) (the envelope theorem: see
+    :func:`lurempc.design._conic_design.solve_max_volume`), of the solve that gave the design;
+    the τ search uses it to bracket and refine (:func:`search_tau`).
 
     The SDP (as conic data: :mod:`._conic_design`) is solved once in the units-independent
     coordinates of :func:`riccati_coordinates` (:func:`one_or_two_solves`; once more in the
@@ -95,14 +128,14 @@ def max_volume_design(
     halves = None if Q is None or R is None else (lmi.symmetric_sqrt(Q), lmi.symmetric_sqrt(R))
 
     def attempt(T: FloatArray) -> Candidate:
-        X, K, alpha, status = solve_in(
+        X, K, alpha, status, slope = solve_in(
             system, rows, T, tau=tau, halves=halves, alpha_max=alpha_max, solver_options=solver_options, what=what
         )
         Qh, Rh = (None, None) if halves is None else halves
-        return candidate(system, rows, X, K, alpha, tau, status, Q_half=Qh, R_half=Rh)
+        return candidate(system, rows, X, K, alpha, tau, status, Q_half=Qh, R_half=Rh, tau_slope=slope)
 
     best = one_or_two_solves(attempt, system, rows, what, fallback=not searching)
-    return FeedbackDesign(
+    design = FeedbackDesign(
         system,
         constraints,
         K=best.K,
@@ -115,6 +148,7 @@ def max_volume_design(
         status=best.status,
         solve_time=time.perf_counter() - t0,
     )
+    return design, best.tau_slope
 
 
 class Candidate(NamedTuple):
@@ -126,6 +160,7 @@ class Candidate(NamedTuple):
     P: FloatArray
     certificate: Certificate
     status: str
+    tau_slope: float | None = None  # d(log det X)/dτ from the solver's multiplier, if known
 
 
 def candidate(
@@ -139,12 +174,14 @@ def candidate(
     *,
     Q_half: FloatArray | None = None,
     R_half: FloatArray | None = None,
+    tau_slope: float | None = None,
 ) -> Candidate:
     """Rows restored (:func:`restore_rows`), P = αX⁻¹, and the certificate of exactly the returned numbers."""
     X, alpha = restore_rows(rows, X, K, alpha)
     P = symmetric(alpha * np.linalg.inv(X))
     X = shape_matrix(P, alpha)
-    return Candidate(X, K, alpha, P, certify(system, rows, X, K, alpha, tau, Q_half=Q_half, R_half=R_half), status)
+    cert = certify(system, rows, X, K, alpha, tau, Q_half=Q_half, R_half=R_half)
+    return Candidate(X, K, alpha, P, cert, status, tau_slope)
 
 
 def best_of_two_solves(
@@ -216,8 +253,9 @@ def solve_in(
     K: FloatArray | None = None,
     solver_options: dict[str, Any] | None = None,
     what: str,
-) -> tuple[FloatArray, FloatArray, float, str]:
-    """Solve (16)/(31) (or either with Y = K X) in the coordinates x = T x̃; map (X, K, α) back.
+) -> tuple[FloatArray, FloatArray, float, str, float | None]:
+    """Solve (16)/(31) (or either with Y = K X) in the coordinates x = T x̃; map (X, K, α) back,
+    with the status and d(log det X)/dτ (the same in every coordinates; None if not known).
 
     The change of variables is exact: the transformed plant is (T⁻¹AT, T⁻¹B, T⁻¹G, HT),
     the rows c_iᵀT, Q's factor Tᵀ Q^{1/2} (any F with F Fᵀ = TᵀQT serves in (26)), a fixed
@@ -233,15 +271,19 @@ def solve_in(
     s, c, Ti = in_coordinates(system, constraints, T)
     scaled = None if halves is None else (T.T @ halves[0], halves[1])
     K_fixed = None if K is None else K @ T
-    ans = checked_answer(
-        lambda: solve_max_volume(
-            s, c, tau=tau, halves=scaled, alpha_max=alpha_max, K=K_fixed, solver_options=solver_options
-        ),
-        what,
-    )
-    Xt, Yt, alpha, status = ans
+    answers: list[ConicAnswer] = []
+
+    def solve() -> ConicAnswer:
+        answers.append(
+            solve_max_volume(
+                s, c, tau=tau, halves=scaled, alpha_max=alpha_max, K=K_fixed, solver_options=solver_options
+            )
+        )
+        return answers[-1]
+
+    Xt, Yt, alpha, status = checked_answer(solve, what)
     Kt = K_fixed if K_fixed is not None else answer_gain(Xt, Yt, what)
-    return symmetric(T @ Xt @ T.T), Kt @ Ti, alpha, status
+    return symmetric(T @ Xt @ T.T), Kt @ Ti, alpha, status, answers[-1].tau_slope
 
 
 def in_coordinates(
@@ -351,54 +393,141 @@ def check_bracket(bracket: Any) -> tuple[float, float]:
 
 
 def search_tau(
-    design_at: Callable[[float], FeedbackDesign],
+    design_at: Callable[[float], tuple[FeedbackDesign, float | None]],
     *,
     bracket: tuple[float, float],
     what: str,
     show_progress: bool = False,
 ) -> FeedbackDesign:
-    """Maximise log det X over τ > 0 (Remark 1's line search).
+    """Maximise log det X over τ > 0 (Remark 1's line search), on u = log10 τ.
 
-    Method: evaluate the design on ``TAU_GRID_POINTS`` log-spaced τ in ``bracket``; while
-    the best grid point is at an edge, extend the grid by one step beyond it (never past
-    ``MAX_TAU_BRACKET``; a warning then says so); around the best point, refine with
-    SciPy's bounded Brent search on log10 τ (tolerance ``TAU_XATOL``). A τ that is
-    infeasible, or whose solution fails verification or the solver, counts as −inf.
-    Each evaluation is logged to ``logging.getLogger("lurempc")``.
+    ``design_at(τ)`` returns the design at τ and d(log det X)/dτ there (the solver's, from the
+    multiplier of (9)/(26): the envelope theorem), or None for the slope.
+
+    Method (:func:`_slope_search`): from the centre of ``bracket`` step along the slope, by
+    ``TAU_STEP`` decades, until the slope changes sign, the value drops or τ is infeasible
+    (never past ``MAX_TAU_BRACKET``; a warning then says so); then refine that interval by
+    Dekker's safeguarded secant search on the slope, until the estimated remaining
+    gain is below ``GAIN_RTOL`` relatively or the interval is ``TAU_XATOL`` wide. Where the
+    centre gives no slope (infeasible, or a solver's answer without a multiplier), the
+    former method: ``TAU_GRID_POINTS`` log-spaced τ in ``bracket`` (extended one step at a
+    time while the best is at an edge), refined by SciPy's bounded Brent search (tolerance
+    ``TAU_XATOL``). A τ that is infeasible, or whose solution fails verification or the
+    solver, counts as −inf. Each evaluation is logged to ``logging.getLogger("lurempc")``.
+    The best verified design evaluated is returned, with every feasible pair in ``tau_search``.
     """
     lo, hi = check_bracket(bracket)
     t0 = time.perf_counter()
-    cache: dict[float, FeedbackDesign | None] = {}
+    cache: dict[float, tuple[FeedbackDesign | None, float | None]] = {}
     with progress(what, enabled=show_progress) as bar:
 
-        def evaluate(log_tau: float) -> float:
+        def evaluate(log_tau: float) -> tuple[float, float | None]:
+            """(log det X or −inf, d(log det X)/du or None) at u = log10 τ."""
             if log_tau not in cache:
                 try:
                     cache[log_tau] = design_at(10.0**log_tau)
                 except (InfeasibleError, SolverError, VerificationError) as exc:
                     LOGGER.debug("%s: tau=%.4g rejected (%s)", what, 10.0**log_tau, type(exc).__name__)
-                    cache[log_tau] = None
-                d = cache[log_tau]
+                    cache[log_tau] = (None, None)
+                d = cache[log_tau][0]
                 bar.advance(
                     f"tau={10.0**log_tau:.4g}: " + ("infeasible" if d is None else f"log det X={d.log_det:.6g}")
                 )
-            d = cache[log_tau]
-            return -np.inf if d is None else d.log_det
+            d, slope = cache[log_tau]
+            if d is None:
+                return -np.inf, None
+            ok = slope is not None and np.isfinite(slope)
+            return d.log_det, (slope * 10.0**log_tau * np.log(10.0) if ok else None)
 
-        grid = list(np.linspace(np.log10(lo), np.log10(hi), TAU_GRID_POINTS))
-        i = _best_on_widened_grid(grid, evaluate, what)
-        a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-        minimize_scalar(
-            lambda s: -evaluate(s) if np.isfinite(evaluate(s)) else INFEASIBLE_SCORE,
-            bounds=(a, b),
-            method="bounded",
-            options={"xatol": TAU_XATOL},
-        )
-    feasible = {k: v for k, v in cache.items() if v is not None}
+        if not _slope_search(evaluate, np.log10(lo), np.log10(hi), what):
+            _grid_search(lambda u: evaluate(u)[0], np.log10(lo), np.log10(hi), what)
+    feasible = {k: v[0] for k, v in cache.items() if v[0] is not None}
+    if not feasible:
+        raise InfeasibleError(f"{what}: infeasible for every tau tried in [{lo:g}, {hi:g}]", status="infeasible")
     best = feasible[max(feasible, key=lambda k: feasible[k].log_det)]
     history = tuple(sorted((10.0**k, v.log_det) for k, v in feasible.items()))
     LOGGER.info("%s: best tau=%.6g, log det X=%.8g (%d designs)", what, best.tau, best.log_det, len(cache))
     return best.with_timing(time.perf_counter() - t0, history)
+
+
+Evaluate = Callable[[float], tuple[float, float | None]]
+
+
+def _slope_search(evaluate: Evaluate, u_lo: float, u_hi: float, what: str) -> bool:
+    """Bracket and refine the maximum along the slope (see :func:`search_tau`); False if the
+    centre of [u_lo, u_hi] gives no slope (the caller then searches the grid)."""
+    u = 0.5 * (u_lo + u_hi)
+    f, g = evaluate(u)
+    if not np.isfinite(f) or g is None:
+        return False
+    if g == 0.0:
+        return True
+    limits = np.log10(MAX_TAU_BRACKET)
+    direction, step = (1.0 if g > 0.0 else -1.0), TAU_STEP
+    while True:
+        nxt = u + direction * step
+        if not limits[0] - 1e-12 <= nxt <= limits[1] + 1e-12:
+            warnings.warn(
+                f"{what}: log det X still increases at the limit {10**u:g} of the widest bracket "
+                f"{MAX_TAU_BRACKET}; the design is the best found there",
+                RuntimeWarning,
+                stacklevel=4,
+            )
+            return True
+        if not u_lo - 1e-12 <= nxt <= u_hi + 1e-12:
+            LOGGER.info("%s: log det X still increases at tau=%.4g: beyond the bracket to %.4g", what, 10**u, 10**nxt)
+        fn, gn = evaluate(nxt)
+        if not np.isfinite(fn) or gn is None or gn * direction <= 0.0 or fn < f:
+            _refine(evaluate, min(u, nxt), max(u, nxt))
+            return True
+        u, f = nxt, fn
+
+
+def _refine(evaluate: Evaluate, a: float, b: float) -> None:
+    """Dekker's safeguarded secant search for the zero of the slope in [a, b] (one end feasible
+    with the slope pointing inwards, the other with the slope pointing inwards or infeasible).
+
+    The secant runs through the last two points with a slope; its step is taken if it falls
+    between the last point and the interval's midpoint, else the interval is bisected.
+    """
+    points = [u for u in (a, b) if evaluate(u)[1] is not None]
+    for _ in range(TAU_MAX_REFINE):
+        if b - a <= TAU_XATOL:
+            return
+        (fa, _), (fb, _) = evaluate(a), evaluate(b)
+        mid, u = 0.5 * (a + b), 0.5 * (a + b)
+        curvature = None
+        if len(points) >= 2:
+            (p0, g0), (p1, g1) = (points[-2], evaluate(points[-2])[1]), (points[-1], evaluate(points[-1])[1])
+            if g0 is not None and g1 is not None and g0 != g1 and p0 != p1:
+                curvature = -(g1 - g0) / (p1 - p0)
+                s = p1 - g1 * (p1 - p0) / (g1 - g0)
+                if min(p1, mid) <= s <= max(p1, mid):
+                    u = min(max(s, a + TAU_XATOL / 4), b - TAU_XATOL / 4)
+        fu, gu = evaluate(u)
+        if not np.isfinite(fu) or gu is None:  # infeasible inside: keep the side of the better end
+            a, b = (a, u) if fa >= fb else (u, b)
+            continue
+        points.append(u)
+        if curvature is not None and curvature > 0.0 and gu * gu / (2.0 * curvature) <= GAIN_RTOL * (1.0 + abs(fu)):
+            return  # the remaining gain g²/(2c), c the secant's curvature, is negligible
+        if gu > 0.0:
+            a = u
+        else:
+            b = u
+
+
+def _grid_search(evaluate: Callable[[float], float], u_lo: float, u_hi: float, what: str) -> None:
+    """The grid and bounded Brent search (see :func:`search_tau`): for a centre without a slope."""
+    grid = list(np.linspace(u_lo, u_hi, TAU_GRID_POINTS))
+    i = _best_on_widened_grid(grid, evaluate, what)
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    minimize_scalar(
+        lambda s: -evaluate(s) if np.isfinite(evaluate(s)) else INFEASIBLE_SCORE,
+        bounds=(a, b),
+        method="bounded",
+        options={"xatol": TAU_XATOL},
+    )
 
 
 def _best_on_widened_grid(grid: list[float], evaluate: Callable[[float], float], what: str) -> int:

@@ -125,7 +125,7 @@ def certify_feedback(
     t0 = time.perf_counter()
 
     def attempt(T: FloatArray) -> Candidate:
-        X, _, alpha, status = solve_in(
+        X, _, alpha, status, _ = solve_in(
             system, rows, T, tau=TAU, halves=None, K=K_, solver_options=solver_options, what=THEOREM
         )
         return candidate(system, rows, X, K_, alpha, TAU, status)

@@ -16,7 +16,7 @@ from ._ellipsoid_design import (
     check_alpha_max,
     check_bracket,
     check_design_problem,
-    max_volume_design,
+    design_and_slope,
     search_tau,
 )  # fmt: skip
 from .quality import warn_if_poor
@@ -53,9 +53,12 @@ def design_terminal_region(
     R : array_like, shape (m, m)
         Stage-cost weight, symmetric ≻ 0.
     tau : float, optional
-        S-procedure multiplier. ``None`` searches τ (Remark 1): a 9-point log grid
-        over ``tau_bracket`` refined by a bounded Brent search on log10 τ; the
-        evaluated pairs are in ``result.tau_search``.
+        S-procedure multiplier. ``None`` searches τ (Remark 1) on log10 τ: from the
+        centre of ``tau_bracket`` along the slope d(log det X)/dτ, which the multiplier
+        of (26) gives at each solve (the envelope theorem), until it changes sign, then a
+        safeguarded secant search on the slope (about 6–10 designs); a 9-point log grid
+        refined by a bounded Brent search where the centre is infeasible. The evaluated
+        pairs are in ``result.tau_search``.
     alpha_max : float, optional
         Upper bound on α (Remark 3). Required when ``tau`` is None: without it the
         optimal log det X is nondecreasing in τ ((X, Y, cα, cτ) stays feasible for
@@ -99,14 +102,14 @@ def design_terminal_region(
     show = as_bool("progress", progress)
     check_solver_options(solver_options)
 
-    def design_at(t: float, searching: bool = True) -> FeedbackDesign:
-        return max_volume_design(
+    def design_at(t: float, searching: bool = True) -> tuple[FeedbackDesign, float | None]:
+        return design_and_slope(
             system, constraints, tau=t, theorem="Theorem 2", Q=Q_, R=R_, alpha_max=amax,
             solver_options=solver_options, searching=searching,
         )  # fmt: skip
 
     if tau is not None:
-        design = design_at(positive_scalar("tau", tau), searching=False)
+        design = design_at(positive_scalar("tau", tau), searching=False)[0]
         warn_if_poor(design.coverage(), "Theorem 2")
         return design
     if amax is None:
