@@ -15,8 +15,10 @@ For each size, in the same run and interleaved over ``--rounds`` rounds (medians
   ``[[U, L], [Lᵀ, X]] ⪰ 0, diag U ≤ 1`` (the strongest plain formulation);
 * Theorem 2, problem (31) at τ = 2.68, α ≤ 5: ``design_terminal_region`` against the same two;
 * the τ search of Remark 1 for Theorem 2 (``design_terminal_region`` without τ; in Theorem 1 τ
-  is redundant) against both scripts solved at the same τ values the library tried
-  (``--search-max`` limits n);
+  is redundant), twice: against both scripts solved at the τ values the library tried (the
+  cost of a solve), and against both scripts running their own search, a 9-point log grid
+  and a bounded Brent refinement (what a script without the slope does; ``--search-max``
+  limits n);
 * Algorithm 1 with N = 15 ellipsoids at the same points (``--table-max`` limits n):
   ``design_offline_table`` against both plain scripts ((31), then (33) with (42) for each j);
 * one online step of Theorem 3 (``RobustMPC.law`` at a new sample) against rebuilding (33)
@@ -237,6 +239,44 @@ def tau_search_case(pl: Plant, per_row: bool) -> dict[str, Callable[[], float]]:
     return cases
 
 
+def plain_search(pl: Plant, stacked: bool) -> float:
+    """Remark 1's line search as a plain script runs it: a 9-point log grid over [1e-2, 1e2],
+    extended half a decade at a time while the best is at an edge, then SciPy's bounded Brent
+    search on log10 τ around it (tolerance 1e-3; the library's search before it used the slope)."""
+    from scipy.optimize import minimize_scalar
+
+    seen: dict[float, float] = {}
+
+    def f(u: float) -> float:
+        if u not in seen:
+            seen[u] = _or_minus_inf(lambda: plain_design(pl, 10.0**u, stacked=stacked, cost=True))
+        return seen[u]
+
+    grid = list(np.linspace(-2.0, 2.0, 9))
+    while True:
+        vals = [f(u) for u in grid]
+        i = int(np.argmax(vals))
+        if 0 < i < len(grid) - 1 or not -6.0 < grid[i] < 6.0:
+            break
+        grid = [grid[0] - 0.5, *grid] if i == 0 else [*grid, grid[-1] + 0.5]
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    minimize_scalar(lambda u: -f(u) if np.isfinite(f(u)) else 1e300, bounds=(a, b), method="bounded",
+                    options={"xatol": 1e-3})  # fmt: skip
+    return max(seen.values())
+
+
+def own_search_case(pl: Plant, per_row: bool) -> dict[str, Callable[[], float]]:
+    """The library's τ search against the plain scripts' own grid-and-Brent search."""
+    s, c = pl.system, pl.constraints
+    cases = {
+        "library": lambda: lm.design_terminal_region(s, c, pl.Q, pl.R, alpha_max=ALPHA_MAX).log_det,
+        "stacked": lambda: plain_search(pl, stacked=True),
+    }
+    if per_row:
+        cases["per row"] = lambda: plain_search(pl, stacked=False)
+    return cases
+
+
 def table_case(pl: Plant, per_row: bool, n_ellipsoids: int = 15) -> dict[str, Callable[[], float]]:
     s, c = pl.system, pl.constraints
     E0 = lm.design_terminal_region(s, c, pl.Q, pl.R, tau=TAU_2, alpha_max=ALPHA_MAX)
@@ -401,8 +441,11 @@ def main() -> None:
             results.setdefault(title, []).append((pl.name, pl.n, measure(cases, args.rounds)))
         per_row = pl.n <= args.per_row_max
         if pl.n <= args.search_max:
-            results.setdefault("τ search (Theorem 2)", []).append(
+            results.setdefault("τ search (Theorem 2), the plain scripts at the library's τ values", []).append(
                 (pl.name, pl.n, measure(tau_search_case(pl, per_row), 1))
+            )
+            results.setdefault("τ search (Theorem 2), each its own search", []).append(
+                (pl.name, pl.n, measure(own_search_case(pl, per_row), 1))
             )
         if pl.n <= args.table_max:
             results.setdefault("Algorithm 1, N = 15", []).append((pl.name, pl.n, measure(table_case(pl, per_row), 1)))
