@@ -399,7 +399,9 @@ def solve_max_volume(
     -------
     ConicAnswer
         The status in CVXPY's words (:data:`lurempc._solver.CLARABEL_STATUS`); X, Y, α are
-        None unless a finite answer came back. The caller verifies it.
+        None unless a finite answer came back. The caller verifies it. ``tau_slope`` is
+        d(log det X)/dτ at the optimum (:func:`_tau_derivative`), the same in every
+        coordinates x = T x̃ (log det X̃ differs from log det X by a constant).
     """
     C, D = constraints.lmi_rows()
     V = _layout(system.n, system.m, with_Y=K is None, stacked=_stacked_count(D, K))

@@ -24,7 +24,7 @@ from ._conic_design import ConicAnswer, riccati_coordinates, solve_max_volume
 from .result import FeedbackDesign
 
 __all__ = [
-    "max_volume_design", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
+    "max_volume_design", "design_and_slope", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
     "DEFAULT_TAU_BRACKET", "MAX_TAU_BRACKET", "ROW_SAFETY", "restore_rows", "initial_scaling", "Candidate",
     "candidate", "best_of_two_solves", "one_or_two_solves", "solve_in", "in_coordinates", "checked_answer",
     "answer_gain",
