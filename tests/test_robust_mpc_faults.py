@@ -256,6 +256,18 @@ def test_a_deadline_too_short_for_one_iteration_applies_the_scaled_certificate(a
     assert tr.max_constraint <= 1.0 + ROW_TOL
 
 
+def test_skipped_solves_do_not_lower_the_verification_estimate(arm):
+    """The deadline's estimate of the time after a solve (verification and issue) is measured only
+    at steps that verified an answer: steps whose solver was skipped (no verification) would
+    otherwise pull it down, and the next solver would be given time its verification then exceeds."""
+    mpc = _mpc(arm, deadline=1e-9)
+    mpc.law(0.0, arm.x0)  # the first call seeds the estimates with one timed IPM solve
+    seeded = list(mpc._timer._post)
+    for k in range(1, 6):
+        assert mpc.law(0.125 * k, 0.9**k * np.asarray(arm.x0)).info["fallback_reason"] == "deadline"
+    assert list(mpc._timer._post) == seeded
+
+
 def test_a_generous_deadline_changes_nothing(arm):
     ref = _run(arm, _mpc(arm), t_final=1.0)
     tr = _run(arm, _mpc(arm, deadline=10.0), t_final=1.0)

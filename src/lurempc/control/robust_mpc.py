@@ -327,7 +327,9 @@ class RobustMPC:
         if best is not None:
             self._apply(best)
         law = self._issue(xk, t0, step, source)
-        if self.deadline is not None:
+        if self.deadline is not None and step.solver is not None:
+            # only a step that verified a solver's answer measures what follows a solve: a step
+            # whose solver was skipped would pull the estimate down to the issue alone
             self._timer.add_post(now() - t_post + step.verify_time)
         return law
 
