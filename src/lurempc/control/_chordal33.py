@@ -13,6 +13,8 @@ one LMI, (33b), X ⪰ εI and α ≥ ε. It is solved in the coordinates x = T x
 T Tᵀ = s X_{k−1}, s = x_kᵀX_{k−1}⁻¹x_k (the scaled previous certificate's ellipsoid, which
 passes through x_k, is then the unit ball, as E_{j−1} is in Algorithm 1's steps), and the
 answer is mapped back exactly: X = T X̃ Tᵀ, Y = Ỹ Tᵀ, α = α̃.
+The margins ε of the strict LMIs are those of the plant's coordinates (``margin`` of
+``solve_nested``), so the optimum is that of (33) as :mod:`lurempc.control._conic` states it.
 The caller verifies it in the plant's own coordinates.
 """
 
@@ -84,8 +86,9 @@ class ChordalProblem33:
             options["time_limit"] = float(time_limit)
         t0 = time.perf_counter()
         ans = solve_nested(
-            s, c, tau=self.tau, halves=(T.T @ self._Qh, self._Rh), point=Ti @ x, X_outer=None, solver_options=options
-        )
+            s, c, tau=self.tau, halves=(T.T @ self._Qh, self._Rh), point=Ti @ x, X_outer=None,
+            solver_options=options, margin=Ti @ Ti.T,
+        )  # fmt: skip
         elapsed = time.perf_counter() - t0
         if ans.status in INFEASIBLE_STATUSES or ans.X is None or ans.Y is None or ans.alpha is None:
             return ConicSolution(ans.status, None, None, None, elapsed, ans.iterations)

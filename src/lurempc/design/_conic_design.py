@@ -189,8 +189,13 @@ def _block_matrix(blocks: list[list[Affine | None]]) -> Affine:
     return Affine(np.concatenate(rows), np.concatenate(cols), np.concatenate(vals), const)
 
 
-def _minus_eps(F: Affine) -> Affine:
-    return Affine(F.rows, F.cols, F.vals, F.const - EPS * np.eye(F.shape[0]))
+def _minus_eps(F: Affine, head: FloatArray | None = None) -> Affine:
+    """F − εI, or F − ε blockdiag(head, I) where the leading block is the state block ``head``
+    (the margin εI of the plant's coordinates, seen in x = T x̃: head = T⁻¹T⁻ᵀ)."""
+    M = np.eye(F.shape[0])
+    if head is not None:
+        M[: head.shape[0], : head.shape[0]] = head
+    return Affine(F.rows, F.cols, F.vals, F.const - EPS * M)
 
 
 # -- cone blocks --------------------------------------------------------------------------
@@ -248,13 +253,19 @@ def _S_and_N(V: Layout, s: LureSystem, tau: float, K: FloatArray | None) -> tupl
 
 
 def _decrease_lmi(
-    V: Layout, s: LureSystem, tau: float, halves: tuple[FloatArray, FloatArray] | None, K: FloatArray | None
+    V: Layout,
+    s: LureSystem,
+    tau: float,
+    halves: tuple[FloatArray, FloatArray] | None,
+    K: FloatArray | None,
+    head: FloatArray | None = None,
 ) -> ConeBlock:
-    """(9) − εI ⪰ 0 without a cost, (26) − εI ⪰ 0 with ``halves`` = (F, R^{1/2}), F Fᵀ = Q."""
+    """(9) − εI ⪰ 0 without a cost, (26) − εI ⪰ 0 with ``halves`` = (F, R^{1/2}), F Fᵀ = Q
+    (the state block's margin ε·``head`` if given, see :func:`_minus_eps`)."""
     S, N = _S_and_N(V, s, tau, K)
     ta = _alpha_times(V, tau * np.eye(s.p))
     if halves is None:
-        return _psd(_minus_eps(_block_matrix([[S, N], [None, ta]])))
+        return _psd(_minus_eps(_block_matrix([[S, N], [None, ta]]), head))
     Qh, Rh = halves
     q, m, p = Qh.shape[1], s.m, s.p
     XQ = _sandwich(V.X, np.eye(s.n), Qh)
@@ -268,7 +279,7 @@ def _decrease_lmi(
             [None, None, None, _alpha_times(V, np.eye(m))],
         ]
     )
-    return _psd(_minus_eps(F))
+    return _psd(_minus_eps(F, head))
 
 
 def _row_cones(V: Layout, C: FloatArray, D: FloatArray, K: FloatArray | None) -> list[ConeBlock]:
@@ -445,9 +456,16 @@ def solve_nested(
     point: FloatArray,
     X_outer: FloatArray | None,
     solver_options: dict[str, Any] | None = None,
+    margin: FloatArray | None = None,
 ) -> ConicAnswer:
     """Problem (33) at ``point`` with the nesting (42) under ``X_outer`` (Algorithm 1, step 3;
     without it if ``X_outer`` is None: the online step of Theorem 3).
+
+    ``margin`` (n × n, ≻ 0): the strict LMIs' margins on the state block are ε·margin instead
+    of εI — in the state block of (26), in ``X_outer − X`` and in X. For a problem transformed
+    to x = T x̃, margin = T⁻¹T⁻ᵀ imposes exactly the margins εI of the plant's coordinates (the
+    state block of (26) and X transform by congruence with T; the other blocks, the rows,
+    (33b) and α do not change).
 
     Minimise α subject to (26) ⪰ εI, (27) for every row, (33b) ``[[1, xᵀ/√(1−ε)], [·, X]] ⪰ 0``,
     ``X_outer − X ⪰ εI``, ``X ⪰ εI`` and ``α ≥ ε``: the feasible set of
@@ -459,11 +477,11 @@ def solve_nested(
     V = _layout(n, system.m, with_Y=True, stacked=_stacked_count(D, None), log_det=False)
     Xv = _unknowns(V.X)
     x = (np.asarray(point, dtype=float) / np.sqrt(1.0 - EPS))[None, :]
-    blocks = [_decrease_lmi(V, system, tau, halves, None), *_row_cones(V, C, D, None)]
+    blocks = [_decrease_lmi(V, system, tau, halves, None, margin), *_row_cones(V, C, D, None)]
     blocks.append(_psd(_block_matrix([[_constant([[1.0]]), _constant(x)], [None, Xv]])))
     if X_outer is not None:
-        blocks.append(_psd(_minus_eps(_constant(X_outer) - Xv)))
-    blocks.append(_psd(_minus_eps(Xv)))
+        blocks.append(_psd(_minus_eps(_constant(X_outer) - Xv, margin)))
+    blocks.append(_psd(_minus_eps(Xv, margin)))
     blocks.append(_nonnegative(_alpha_times(V, [[1.0]]) - _constant([[EPS]])))
     q = np.zeros(V.n_vars)
     q[V.alpha] = 1.0
