@@ -124,6 +124,51 @@ def test_slope_search_needs_fewer_designs_than_the_grid(arm, monkeypatch):
     assert slope.tau == pytest.approx(grid.tau, rel=1e-2)
 
 
+class _FakeDesign:
+    """What the τ search reads of a design: τ, log det X and ``with_timing``."""
+
+    def __init__(self, tau, log_det):
+        self.tau, self.log_det = tau, log_det
+
+    def with_timing(self, solve_time, history):
+        self.history = history
+        return self
+
+
+def _concave_in_log_tau(u_star, curvature=1.0, calls=None):
+    """design_at for log det X = 10 − c (log10 τ − u*)², with its exact slope d/dτ."""
+
+    def design_at(tau):
+        u = np.log10(tau)
+        if calls is not None:
+            calls.append(u)
+        dfdu = -2.0 * curvature * (u - u_star)
+        return _FakeDesign(tau, 10.0 - curvature * (u - u_star) ** 2), dfdu / (tau * np.log(10.0))
+
+    return design_at
+
+
+@pytest.mark.parametrize(("bracket", "u_star"), [((1e-2, 1e2), 0.7), ((1e-2, 1e2), -3.3), ((1e-8, 1e-6), -6.6)])
+def test_slope_search_finds_the_maximum_of_a_known_function(bracket, u_star):
+    """A known concave log det X in log10 τ: the search ends at its maximiser, also when the
+    bracket's centre lies outside MAX_TAU_BRACKET (the wider of the two limits the walk)."""
+    calls = []
+    with _no_warning():
+        best = ellipsoid_design.search_tau(_concave_in_log_tau(u_star, calls=calls), bracket=bracket, what="test")
+    assert np.log10(best.tau) == pytest.approx(u_star, abs=ellipsoid_design.TAU_XATOL)
+    assert len(calls) > 1
+
+
+def test_slope_search_stops_on_a_plateau():
+    """A slope too small to matter (log det X changes by ≪ GAIN_RTOL over a step) ends the search
+    at once instead of walking to the bracket's limit."""
+    calls = []
+    flat = _concave_in_log_tau(30.0, curvature=1e-14, calls=calls)
+    with _no_warning():
+        best = ellipsoid_design.search_tau(flat, bracket=(1e-2, 1e2), what="test")
+    assert len(calls) == 1 and best.tau == pytest.approx(1.0)
+
+
 class _no_warning:
     def __enter__(self):
         import warnings

@@ -229,8 +229,9 @@ def test_without_a_compiler_clarabel_solves_every_step(arm, monkeypatch):
 
 def test_large_plants_solve_with_the_chordal_decomposition(arm, nominal, monkeypatch):
     """Above IPM_MAX_STATES "auto" rebuilds (33) at each step in the previous certificate's
-    coordinates (here forced on the arm): no fallback, Theorem 3's properties, the paper's
-    J(2.5), and α_1 equal to the IPM's (the same x_1; later states differ by K_k's ~1e-3)."""
+    coordinates (here forced on the arm), the first problem too: no fallback, Theorem 3's
+    properties, the paper's J(2.5), and α_0 equal to the IPM run's (the same x_0; later states
+    differ by K_k, which min α determines only to ~1e-3)."""
     monkeypatch.setattr(robust_mpc, "IPM_MAX_STATES", 2)
     mpc = _mpc(arm)
     assert mpc.backend == "clarabel_chordal" and "chordal" in mpc.backend_note
@@ -240,7 +241,8 @@ def test_large_plants_solve_with_the_chordal_decomposition(arm, nominal, monkeyp
     _check_theorem3(tr)
     ref = np.array([i["alpha"] for i in nominal[1].step_info])
     got = np.array([i["alpha"] for i in tr.step_info])
-    assert got[:2] == pytest.approx(ref[:2], rel=ALPHA_RTOL)
+    assert got[0] == pytest.approx(ref[0], rel=ALPHA_RTOL)
+    assert tr.step_info[0]["solver"] == "clarabel_chordal"
     assert tr.final_cost == pytest.approx(J_REF, rel=J_RTOL)
 
 

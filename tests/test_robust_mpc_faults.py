@@ -79,7 +79,7 @@ class Injector:
 
     def __init__(self, mpc, monkeypatch):
         self.fault = None
-        for solver in filter(None, (mpc._clarabel, mpc._ipm)):
+        for solver in filter(None, (mpc._clarabel, mpc._ipm, mpc._chordal)):
             monkeypatch.setattr(solver, "solve", self._wrap(solver.solve))
 
     def _wrap(self, real):
@@ -266,6 +266,57 @@ def test_skipped_solves_do_not_lower_the_verification_estimate(arm):
     for k in range(1, 6):
         assert mpc.law(0.125 * k, 0.9**k * np.asarray(arm.x0)).info["fallback_reason"] == "deadline"
     assert list(mpc._timer._post) == seeded
+
+
+@pytest.mark.parametrize("fault", ["RuntimeError", "numerical error"])
+def test_steps_without_a_verified_answer_do_not_lower_the_verification_estimate(arm, monkeypatch, fault):
+    """A solver that raises or returns no answer is followed by no verification: its step must
+    not enter the estimate either (only the steps that verified an answer measure it)."""
+    mpc = _mpc(arm, deadline=10.0)
+    ctrl = Scheduled(mpc, Injector(mpc, monkeypatch), {1: fault, 2: fault})
+    ctrl.law(0.0, arm.x0)
+    seeded = list(mpc._timer._post)
+    for k in (1, 2):
+        assert ctrl.law(0.125 * k, 0.9**k * np.asarray(arm.x0)).info["fallback"]
+    assert list(mpc._timer._post) == seeded
+    ctrl.law(0.375, 0.7 * np.asarray(arm.x0))  # a verified step adds its measurement
+    assert len(mpc._timer._post) == len(seeded) + 1
+
+
+def test_a_solve_stopped_at_its_time_limit_reports_the_deadline(arm, monkeypatch):
+    """An online solver stopped by its time limit without a verified answer: reason "deadline"
+    (a stop at the iteration limit stays "no_answer")."""
+    mpc = _mpc(arm, deadline=10.0)
+    stopped = {
+        "time": lambda real: ConicSolution("user_limit", None, None, None, 1e-4, 2, "time_limit"),
+        "iterations": lambda real: ConicSolution("user_limit", None, None, None, 1e-4, 2, "max_iter"),
+    }
+    inj = Injector(mpc, monkeypatch)
+    mpc.law(0.0, arm.x0)
+    for k, (name, reason) in enumerate([("time", "deadline"), ("iterations", "no_answer")], start=1):
+        inj.fault = stopped[name]
+        law = mpc.law(0.125 * k, 0.9**k * np.asarray(arm.x0))
+        assert law.info["source"] == "scaled" and law.info["fallback_reason"] == reason
+
+
+def test_the_chordal_backend_seeds_and_uses_its_setup_estimate(arm, monkeypatch):
+    """For large plants (forced here on the arm) the deadline mode seeds the rebuilt problem's
+    setup time at the first call and counts it before running the solver: with a budget below
+    it, every step applies the scaled certificate."""
+    from lurempc.control import robust_mpc
+
+    monkeypatch.setattr(robust_mpc, "IPM_MAX_STATES", 2)
+    mpc = _mpc(arm, deadline=10.0)
+    assert mpc.backend == "clarabel_chordal"
+    first = mpc.law(0.0, arm.x0)
+    assert first.info["solver"] == "clarabel_chordal" and first.info["source"] == "sdp"
+    setup = mpc._timer.setup("clarabel_chordal")
+    assert setup > 0.0
+    mpc.deadline = 0.5 * setup  # below the expected building and setup alone
+    for k in range(1, 4):
+        law = mpc.law(0.125 * k, 0.9**k * np.asarray(arm.x0))
+        assert law.info["source"] == "scaled" and law.info["fallback_reason"] == "deadline"
+        assert law.info["solver"] is None
 
 
 def test_a_generous_deadline_changes_nothing(arm):

@@ -2,7 +2,7 @@ r"""Problem (33) for large plants: rebuilt at each step, with Clarabel's chordal
 
 :class:`~lurempc.control._conic.Problem33` builds the data of (33) once and changes only
 the constant at each step; Clarabel allows that only without its presolve and its chordal
-decomposition. From n ≈ 16 on, the decomposition is worth more than the rebuild: it splits
+decomposition. For n > ``IPM_MAX_STATES`` (14), the decomposition is worth more than the rebuild: it splits
 the arrow pattern of (26) (a dense n × n head, a diagonal tail of p + q + m entries), and
 Clarabel's dense factorisation ``faer`` is then faster than ``qdldl``. Measured on the chain
 of masses (benchmarks/scaling.py) at n = 16: 0.62–0.79 s a step against 0.85–1.0 s.
@@ -72,7 +72,8 @@ class ChordalProblem33:
         self._settings = {**CHORDAL_SETTINGS, **check_solver_options(settings)}
 
     def solve(self, x: FloatArray, *, X_previous: FloatArray, time_limit: float | None = None) -> ConicSolution:
-        """Solve (33) at x in x = T x̃, T Tᵀ = s X_{k−1}; ``time_limit`` (s) is Clarabel's.
+        """Solve (33) at x in x = T x̃, T Tᵀ = s X_{k−1}; ``time_limit`` (s) is Clarabel's, for its
+        iterations (the data's assembly and Clarabel's setup come before: ``setup_time``).
 
         s = x_kᵀ X_{k−1}⁻¹ x_k: sX_{k−1} is the scaled previous certificate, feasible for (33)
         with x_k on its boundary, so that X̃ is of order one however far x_k has moved inwards.
@@ -90,9 +91,11 @@ class ChordalProblem33:
             solver_options=options, margin=Ti @ Ti.T,
         )  # fmt: skip
         elapsed = time.perf_counter() - t0
+        setup = max(elapsed - ans.solve_time, 0.0)
+        info = {"solver_time": elapsed, "iterations": ans.iterations, "detail": ans.detail, "setup_time": setup}
         if ans.status in INFEASIBLE_STATUSES or ans.X is None or ans.Y is None or ans.alpha is None:
-            return ConicSolution(ans.status, None, None, None, elapsed, ans.iterations)
+            return ConicSolution(ans.status, None, None, None, **info)  # type: ignore[arg-type]
         X, Y = T @ ans.X @ T.T, ans.Y @ T.T
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Y)) and np.isfinite(ans.alpha)):
-            return ConicSolution("solver_error", None, None, None, elapsed, ans.iterations)
-        return ConicSolution(ans.status, 0.5 * (X + X.T), Y, float(ans.alpha), elapsed, ans.iterations)
+            return ConicSolution("solver_error", None, None, None, **info)  # type: ignore[arg-type]
+        return ConicSolution(ans.status, 0.5 * (X + X.T), Y, float(ans.alpha), **info)  # type: ignore[arg-type]

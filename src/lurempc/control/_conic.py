@@ -75,7 +75,11 @@ class ConicSolution:
     solver_time: float
     iterations: int
     detail: str = ""
-    """The solver's own name for the outcome (e.g. the IPM's "max_iter" or "time_limit")."""
+    """The solver's own name for the outcome (the IPM's "max_iter" or "time_limit", Clarabel's
+    "MaxTime", "Solved", ...)."""
+    setup_time: float = 0.0
+    """Of ``solver_time``, the part before the first iteration (building and setting up data
+    rebuilt at each step; 0 for data built once)."""
 
     @cached_property
     def K(self) -> FloatArray | None:
@@ -201,9 +205,9 @@ class Problem33:
         iters = int(sol.iterations)
         solver_time = float(getattr(sol, "solve_time", elapsed))
         if status in INFEASIBLE_STATUSES or status.startswith("unbounded") or sol.x is None:
-            return ConicSolution(status, None, None, None, solver_time, iters)
+            return ConicSolution(status, None, None, None, solver_time, iters, str(sol.status))
         z = scale * (self._L @ np.asarray(sol.x, dtype=float))
         if not np.all(np.isfinite(z)):
-            return ConicSolution("solver_error", None, None, None, solver_time, iters)
+            return ConicSolution("solver_error", None, None, None, solver_time, iters, str(sol.status))
         X, Y, alpha = self.blocks.unpack(z)
-        return ConicSolution(status, X, Y, alpha, solver_time, iters)
+        return ConicSolution(status, X, Y, alpha, solver_time, iters, str(sol.status))

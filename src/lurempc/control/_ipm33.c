@@ -208,8 +208,9 @@ static double min_eig(double *A, int k, double cap) {
         if (cap <= lo || sturm_count(d, e, k, cap) == 0) { if (cap <= lo) hi = lo; else return cap; }
         else hi = cap;
     }
-    /* relative accuracy 1e-7 on λ_min when it is below a negative cap (a step length), else
-     * 1e-12 of the spectral scale (the starting point's shift) */
+    /* relative accuracy 1e-5 on λ_min when it is below a negative cap (a step length; the
+     * returned lower end lo <= λ_min keeps S + t dS > 0), else 1e-12 of the spectral scale
+     * (the starting point's shift) */
     if (!isfinite(lo) || !isfinite(hi)) return NAN;
     double scale = fmax(fabs(lo), fabs(hi));
     double tol = hi < 0.0 ? 1e-5 * fabs(hi) : 1e-12 * (scale > 0 ? scale : 1.0);

@@ -147,7 +147,8 @@ def _p90(values: deque[float]) -> float:
 
 
 class StepTimer:
-    """Timing estimates of the deadline mode: per iteration of each solver, and verify-and-issue.
+    """Timing estimates of the deadline mode: per iteration of each solver, each solver's fixed
+    cost before its iterations (building and setting up a rebuilt problem), and verify-and-issue.
 
     The percentiles are updated when a time is added, so reading them costs nothing.
     """
@@ -155,14 +156,20 @@ class StepTimer:
     def __init__(self) -> None:
         self._iter: dict[str, deque[float]] = {}
         self._iter_p90: dict[str, float] = {}
+        self._setup: dict[str, deque[float]] = {}
+        self._setup_p90: dict[str, float] = {}
         self._post: deque[float] = deque(maxlen=TIMING_WINDOW)
         self._post_p90 = 0.0
 
-    def add_solve(self, solver: str, elapsed: float, iterations: int) -> None:
+    def add_solve(self, solver: str, elapsed: float, iterations: int, setup: float = 0.0) -> None:
+        """One solve: ``elapsed`` in all, of which ``setup`` before the first iteration."""
         if iterations > 0:
             window = self._iter.setdefault(solver, deque(maxlen=TIMING_WINDOW))
-            window.append(elapsed / iterations)
+            window.append(max(elapsed - setup, 0.0) / iterations)
             self._iter_p90[solver] = _p90(window)
+        fixed = self._setup.setdefault(solver, deque(maxlen=TIMING_WINDOW))
+        fixed.append(setup)
+        self._setup_p90[solver] = _p90(fixed)
 
     def add_post(self, elapsed: float) -> None:
         self._post.append(elapsed)
@@ -171,6 +178,10 @@ class StepTimer:
     def iteration(self, solver: str) -> float:
         """The 90th percentile of the solver's time per iteration (0 before any solve)."""
         return self._iter_p90.get(solver, 0.0)
+
+    def setup(self, solver: str) -> float:
+        """The 90th percentile of the solver's time before its first iteration (0 before any solve)."""
+        return self._setup_p90.get(solver, 0.0)
 
     def post(self) -> float:
         """The 90th percentile of the time from the end of a solve to the law's return."""

@@ -142,9 +142,10 @@ class QIHNMPC:
     jit : bool, optional
         Compile the NLP's functions (hand-built block-structured derivatives) to C with
         the system compiler (``$CC``, gcc, clang or cc) and keep the library in the disk
-        cache (``$LUREMPC_CACHE_DIR``, else ``~/.cache/lurempc``; ``off`` disables it), so
-        a second controller for the same problem, in any process, compiles nothing. The
-        first build takes a few seconds and is logged (``logging.getLogger("lurempc")``).
+        cache (``$LUREMPC_CACHE_DIR``, else ``$XDG_CACHE_HOME/lurempc``, else
+        ``~/.cache/lurempc``; ``off`` disables it), so a second controller for the same
+        problem, in any process, compiles nothing. The first build takes a few seconds and
+        is logged (``logging.getLogger("lurempc")``).
         None (default) compiles when a compiler is found; ``True`` warns
         (``RuntimeWarning``) if there is none; ``False`` never runs a compiler. A failed
         build falls back to the uncompiled functions (about 3× slower per solve) with a

@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import lmi
+from .._logging import LOGGER
 from .._problem import check_problem
 from .._solver import INFEASIBLE_STATUSES, OK_STATUSES, check_solver_options
 from .._validation import FloatArray, as_symmetric, nonnegative_scalar, positive_scalar
@@ -87,6 +88,9 @@ and, measured on the chain of masses (benchmarks/scaling.py), Clarabel's sparse 
 faster from n ≈ 16 on (IPM 0.57 s against Clarabel 1.7 s per step at n = 12, 5.0 s against
 3.3 s at n = 16, on a loaded 2-core machine)."""
 
+TIME_LIMIT_DETAILS = frozenset({"time_limit", "MaxTime"})
+"""The IPM's and Clarabel's names for a solve stopped by its time limit."""
+
 SOLVERS = ("auto", "ipm", "clarabel")
 """``solver=`` values: the compiled IPM where a C compiler exists and n ≤ IPM_MAX_STATES (else
 Clarabel), the IPM (an error without a compiler), Clarabel only."""
@@ -112,6 +116,7 @@ class _Step:
     reason: str | None = None
     errors: list[str] = field(default_factory=list)
     verify_time: float = 0.0
+    verified: bool = False  # a solver's answer went through the verification
 
 
 class RobustMPC:
@@ -161,8 +166,9 @@ class RobustMPC:
     ``source``                "sdp" (a new solution), "scaled" (the scaled previous
                               certificate), "previous" (the law kept as it was), "frozen"
     ``fallback``              True when nothing new was accepted ("scaled", "previous")
-    ``fallback_reason``       None, or "deadline", "solver_error", "no_answer",
-                              "unverified", "alpha_increase", "not_better"
+    ``fallback_reason``       None, or "deadline" (no time for an iteration, or stopped at
+                              the time limit before a verified answer), "solver_error",
+                              "no_answer", "unverified", "alpha_increase", "not_better"
     ``solver``                "ipm", "clarabel_chordal", "clarabel" (the last solver run) or None
     ``status``, ``iterations``, ``solver_time``
                               its status in CVXPY's words ("frozen", "skipped"), totals
@@ -176,17 +182,18 @@ class RobustMPC:
     **Deadline (a soft real-time bound).** With ``deadline=d`` each call after the first
     forms the scaled certificate at once (about 60 µs of Python on the arm), then runs the
     online solver only if an iteration fits into what remains of d after the expected
-    verification (90th percentiles of the last 32 steps): the IPM stops before an
-    iteration that would end past the limit, Clarabel gets the remaining time as its
-    ``time_limit``. The better verified candidate is applied. *Guaranteed*, whatever the
-    timing: a certified law at every sample while the plant stays in the sector, and α_k
-    non-increasing. *Not guaranteed*: the wall time itself. Python on a time-shared OS can
-    be preempted or paused (garbage collection, other processes) at any point, so a call
-    may exceed d; the first call of a run (a full Clarabel solve, the preconditioning and,
-    with a deadline, one timed IPM solve to seed the estimates) and the first use on a
-    machine (compiling the IPM) are not bounded at all. With a budget too small for one
-    iteration the controller applies the scaled certificate at every step: the first
-    gain with a shrinking bound.
+    verification and, for the rebuilt problem of large plants, its expected building and
+    setup (90th percentiles of the last 32 steps): the IPM stops before an iteration that
+    would end past the limit, Clarabel gets the remaining time as its ``time_limit``. The
+    better verified candidate is applied. *Guaranteed*, whatever the timing: a certified law
+    at every sample while the plant stays in the sector, and α_k non-increasing. *Not
+    guaranteed*: the wall time itself. Python on a time-shared OS can be preempted or paused
+    (garbage collection, other processes) at any point, so a call may exceed d; the first
+    call of a run (a full Clarabel solve, the preconditioning and, with a deadline, one
+    timed solve of the online solver to seed the estimates) and the first use on a machine
+    (compiling the IPM) are not bounded at all. With a budget too small for one iteration
+    the controller applies the scaled certificate at every step: the first gain with a
+    shrinking bound.
 
     Raises
     ------
@@ -212,7 +219,7 @@ class RobustMPC:
     --------
     >>> import lurempc as lm
     >>> arm = lm.examples.flexible_link_arm()
-    >>> mpc = RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, sample_time=0.125)
+    >>> mpc = lm.RobustMPC(arm.system, arm.constraints, arm.Q, arm.R, tau=2.68, sample_time=0.125)
     >>> law = mpc.law(0.0, arm.x0)
     >>> round(law.info["alpha"], 3), law.info["fallback"], law.info["solver"]
     (2.433, False, 'clarabel')
@@ -327,9 +334,9 @@ class RobustMPC:
         if best is not None:
             self._apply(best)
         law = self._issue(xk, t0, step, source)
-        if self.deadline is not None and step.solver is not None:
+        if self.deadline is not None and step.verified:
             # only a step that verified a solver's answer measures what follows a solve: a step
-            # whose solver was skipped would pull the estimate down to the issue alone
+            # whose solver was skipped, raised or gave no answer would pull it down to the issue
             self._timer.add_post(now() - t_post + step.verify_time)
         return law
 
@@ -372,7 +379,7 @@ class RobustMPC:
         """The solver's time limit under the deadline (≤ 0: not one iteration fits), or None."""
         if self.deadline is None:
             return None
-        left = self.deadline - (now() - t0) - self._timer.post()
+        left = self.deadline - (now() - t0) - self._timer.post() - self._timer.setup(name)
         it = self._timer.iteration(name)
         if left < it:
             return 0.0
@@ -400,13 +407,15 @@ class RobustMPC:
             step.errors.append(f"{name}: {type(exc).__name__}: {exc}")
             return
         if self.deadline is not None:
-            self._timer.add_solve(name, sol.solver_time, sol.iterations)
+            self._timer.add_solve(name, sol.solver_time, sol.iterations, sol.setup_time)
         step.status = sol.status
         step.iterations += sol.iterations
         step.solver_time += sol.solver_time
         t1 = now()
         cand, step.reason = self._verify(sol, xk, step)
         step.verify_time = now() - t1
+        if cand is None and limit is not None and sol.detail in TIME_LIMIT_DETAILS:
+            step.reason = "deadline"  # stopped at its time limit before a verified answer
         if cand is not None or step.candidate is None:  # keep an earlier solver's verified answer
             step.candidate, step.converged = cand, sol.status in CONVERGED_STATUSES
 
@@ -414,6 +423,7 @@ class RobustMPC:
         """The solver's answer as a verified certificate at x_k, or (None, why not)."""
         if sol.X is None or sol.Y is None or sol.alpha is None:
             return None, "no_answer"
+        step.verified = True
         try:
             res = self._verifier.certify_solution(sol.X, sol.Y, sol.alpha, xk)
         except Exception as exc:  # e.g. LAPACK failing on absurd numbers: not a certificate
@@ -426,27 +436,46 @@ class RobustMPC:
 
     # -- the first problem of a run ---------------------------------------------------
     def _first(self, xk: FloatArray, t0: float) -> ControlLaw:
-        sol = self._first_solve(xk, 1.0)
-        try:
-            cand = self._first_certificate(sol, xk)
-        except VerificationError:
-            # Near the origin α and X shrink like |x|², and the solver's absolute accuracy becomes
-            # a large relative error: solve again in the scale of the answer, σ = α (as later steps do).
-            if sol.alpha is None or not np.isfinite(sol.alpha) or not 0.0 < sol.alpha < FIRST_RESCALE_BELOW:
-                raise
-            sol = self._first_solve(xk, float(sol.alpha))
-            cand = self._first_certificate(sol, xk)
+        chordal = self._first_chordal(xk)
+        if chordal is not None:
+            name, sol, cand = chordal
+        else:
+            name, sol = "clarabel", self._first_solve(xk, 1.0)
+            try:
+                cand = self._first_certificate(sol, xk)
+            except VerificationError:
+                # Near the origin α and X shrink like |x|², and the solver's absolute accuracy becomes
+                # a large relative error: solve again in the scale of the answer, σ = α (as later steps do).
+                if sol.alpha is None or not np.isfinite(sol.alpha) or not 0.0 < sol.alpha < FIRST_RESCALE_BELOW:
+                    raise
+                sol = self._first_solve(xk, float(sol.alpha))
+                cand = self._first_certificate(sol, xk)
         T = np.asarray(np.linalg.cholesky(cand.X / cand.alpha), dtype=float)  # cand.X is verified ≻ 0
         self._clarabel.set_preconditioner(T)
         if self.deadline is not None:
-            self._timer.add_solve("clarabel", sol.solver_time, sol.iterations)
+            self._timer.add_solve(name, sol.solver_time, sol.iterations, sol.setup_time)
         self._apply(cand)
         if self._ipm is not None:
             self._ipm.set_preconditioner(T)
-            if self.deadline is not None:
-                self._calibrate(xk, cand)
-        step = _Step(cand, sol.status, True, "clarabel", sol.iterations, sol.solver_time)
+        if self.deadline is not None and self.backend != "clarabel":
+            self._calibrate(xk, cand)
+        step = _Step(cand, sol.status, True, name, sol.iterations, sol.solver_time)
         return self._issue(xk, t0, step, "sdp")
+
+    def _first_chordal(self, xk: FloatArray) -> tuple[str, ConicSolution, Applied] | None:
+        """For n > IPM_MAX_STATES, the first problem with the chordal decomposition (in the
+        coordinates where x_0 has unit length); None if that gives no certificate (the data
+        built once then solve it, as for smaller plants)."""
+        if self._chordal is None:
+            return None
+        try:
+            sol = self._chordal.solve(xk, X_previous=np.eye(self.system.n))
+            return "clarabel_chordal", sol, self._first_certificate(sol, xk)
+        except BaseException as exc:
+            if not _is_solver_fault(exc):
+                raise
+            LOGGER.debug("RobustMPC: the first problem with the chordal decomposition gave no certificate (%s)", exc)
+            return None
 
     def _first_solve(self, xk: FloatArray, scale: float) -> ConicSolution:
         try:
@@ -492,9 +521,10 @@ class RobustMPC:
         return Applied.make(0.5 * (sol.X + sol.X.T), K, sol.alpha, Xinv, cert)
 
     def _calibrate(self, xk: FloatArray, cand: Applied) -> None:
-        """Seed the deadline's estimates: one warm IPM solve, its verification and an issue at x_0."""
+        """Seed the deadline's estimates: one warm solve of the online solver (the IPM, or the
+        chordal Clarabel), its verification and an issue at x_0."""
         step = _Step()
-        self._run("ipm", xk, cand, None, None, step)
+        self._run(self.backend, xk, cand, None, None, step)
         t1 = now()
         self._issue(xk, t1, step, "sdp")
         self._timer.add_post(now() - t1 + step.verify_time)

@@ -340,6 +340,11 @@ class ConicAnswer:
     tau_slope: float | None = None
     """d(log det X)/dτ at this τ from the multiplier of (9)/(26), for the max-volume problems
     (None otherwise, or without a finite multiplier); see :func:`solve_max_volume`."""
+    detail: str = ""
+    """Clarabel's own name for the outcome ("Solved", "MaxTime", ...)."""
+    solve_time: float = 0.0
+    """Clarabel's own time for the iterations (its ``solve_time``: the data's assembly and the
+    solver's setup excluded)."""
 
 
 def _assemble(V: Layout, blocks: list[ConeBlock], q: FloatArray) -> tuple[Any, ...]:
@@ -367,8 +372,11 @@ def _solve(
     solution = clarabel.DefaultSolver(*data, settings).solve()
     status = CLARABEL_STATUS.get(str(solution.status), "solver_error")
     z = np.asarray(solution.x, dtype=float)
+    solve_time = float(getattr(solution, "solve_time", 0.0))
     if not np.all(np.isfinite(z)) or z.size != V.n_vars:
-        return ConicAnswer(status, None, None, None, int(solution.iterations))
+        return ConicAnswer(
+            status, None, None, None, int(solution.iterations), detail=str(solution.status), solve_time=solve_time
+        )
     Y = None if V.Y is None else z[V.Y]
     tau_slope = None
     if slope is not None:
@@ -376,7 +384,10 @@ def _solve(
         dF = -np.bincount(slope.rows, weights=slope.vals * z[slope.cols], minlength=slope.b.size)  # svec ∂F/∂τ
         value = float(y @ dF)
         tau_slope = value if np.isfinite(value) else None
-    return ConicAnswer(status, symmetric(z[V.X]), Y, float(z[V.alpha]), int(solution.iterations), tau_slope)
+    return ConicAnswer(
+        status, symmetric(z[V.X]), Y, float(z[V.alpha]), int(solution.iterations), tau_slope, str(solution.status),
+        solve_time,
+    )  # fmt: skip
 
 
 def _stacked_count(D: FloatArray, K: FloatArray | None) -> int:

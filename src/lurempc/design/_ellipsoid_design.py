@@ -404,10 +404,11 @@ def search_tau(
     ``design_at(τ)`` returns the design at τ and d(log det X)/dτ there (the solver's, from the
     multiplier of (9)/(26): the envelope theorem), or None for the slope.
 
-    Method (:func:`_slope_search`): from the centre of ``bracket`` step along the slope, by
-    ``TAU_STEP`` decades, until the slope changes sign, the value drops or τ is infeasible
-    (never past ``MAX_TAU_BRACKET``; a warning then says so); then refine that interval by
-    Dekker's safeguarded secant search on the slope, until the estimated remaining
+    Method (:func:`_slope_search`), a local search: from the centre of ``bracket`` step along
+    the slope, by ``TAU_STEP`` decades, until the slope changes sign, the value drops or τ is
+    infeasible (never past ``MAX_TAU_BRACKET`` or the bracket, whichever is wider; a warning
+    then says so; on a plateau it stops); then refine that interval by Dekker's safeguarded
+    secant search on the slope, until the estimated remaining
     gain is below ``GAIN_RTOL`` relatively or the interval is ``TAU_XATOL`` wide. Where the
     centre gives no slope (infeasible, or a solver's answer without a multiplier), the
     former method: ``TAU_GRID_POINTS`` log-spaced τ in ``bracket`` (extended one step at a
@@ -445,7 +446,7 @@ def search_tau(
     if not feasible:
         raise InfeasibleError(f"{what}: infeasible for every tau tried in [{lo:g}, {hi:g}]", status="infeasible")
     best = feasible[max(feasible, key=lambda k: feasible[k].log_det)]
-    history = tuple(sorted((10.0**k, v.log_det) for k, v in feasible.items()))
+    history = tuple(sorted((float(10.0**k), float(v.log_det)) for k, v in feasible.items()))
     LOGGER.info("%s: best tau=%.6g, log det X=%.8g (%d designs)", what, best.tau, best.log_det, len(cache))
     return best.with_timing(time.perf_counter() - t0, history)
 
@@ -460,9 +461,9 @@ def _slope_search(evaluate: Evaluate, u_lo: float, u_hi: float, what: str) -> bo
     f, g = evaluate(u)
     if not np.isfinite(f) or g is None:
         return False
-    if g == 0.0:
+    if _flat(g * TAU_STEP, f):  # a step along the slope would gain nothing: τ barely matters here
         return True
-    limits = np.log10(MAX_TAU_BRACKET)
+    limits = min(u_lo, np.log10(MAX_TAU_BRACKET[0])), max(u_hi, np.log10(MAX_TAU_BRACKET[1]))
     direction, step = (1.0 if g > 0.0 else -1.0), TAU_STEP
     while True:
         nxt = u + direction * step
@@ -480,12 +481,19 @@ def _slope_search(evaluate: Evaluate, u_lo: float, u_hi: float, what: str) -> bo
         if not np.isfinite(fn) or gn is None or gn * direction <= 0.0 or fn < f:
             _refine(evaluate, min(u, nxt), max(u, nxt))
             return True
+        if _flat(fn - f, fn):  # a plateau: walking on would gain nothing
+            return True
         u, f = nxt, fn
 
 
+def _flat(gain: float, value: float) -> bool:
+    """Whether a change of log det X is negligible (≤ GAIN_RTOL relatively)."""
+    return abs(gain) <= GAIN_RTOL * (1.0 + abs(value))
+
+
 def _refine(evaluate: Evaluate, a: float, b: float) -> None:
-    """Dekker's safeguarded secant search for the zero of the slope in [a, b] (one end feasible
-    with the slope pointing inwards, the other with the slope pointing inwards or infeasible).
+    """Dekker's safeguarded secant search for the zero of the slope in [a, b] (the interval where
+    the walk stopped: its slope changed sign, its value dropped, or its far end is infeasible).
 
     The secant runs through the last two points with a slope; its step is taken if it falls
     between the last point and the interval's midpoint, else the interval is bisected.
@@ -535,7 +543,10 @@ def _best_on_widened_grid(grid: list[float], evaluate: Callable[[float], float],
     vals = [evaluate(g) for g in grid]
     if not np.any(np.isfinite(vals)):
         raise InfeasibleError(
-            f"{what}: infeasible for every tau in [{10 ** grid[0]:g}, {10 ** grid[-1]:g}]", status="infeasible"
+            f"{what}: infeasible for every tau in [{10 ** grid[0]:g}, {10 ** grid[-1]:g}] (the grid over "
+            f"tau_bracket); widen tau_bracket (the default is {DEFAULT_TAU_BRACKET}), or check the plant and "
+            "the constraints with a fixed tau",
+            status="infeasible",
         )
     limits = np.log10(MAX_TAU_BRACKET)
     step = grid[1] - grid[0]
@@ -550,7 +561,7 @@ def _best_on_widened_grid(grid: list[float], evaluate: Callable[[float], float],
                 f"{what}: the best tau lies at the limit {10 ** grid[i]:g} of the widest bracket "
                 f"{MAX_TAU_BRACKET}; the design is the best found there",
                 RuntimeWarning,
-                stacklevel=4,
+                stacklevel=5,  # _best_on_widened_grid, _grid_search, search_tau, design_terminal_region
             )
             return i
         LOGGER.info("%s: best tau at the bracket edge %.4g: widening to %.4g", what, 10 ** grid[i], 10**edge)

@@ -175,7 +175,7 @@ class FeedbackDesign:
         """The same certificate with other timing metadata (used by the τ search)."""
         out = copy.copy(self)
         object.__setattr__(out, "solve_time", float(solve_time))
-        object.__setattr__(out, "tau_search", tuple(tau_search))
+        object.__setattr__(out, "tau_search", tuple((float(t), float(v)) for t, v in tau_search))
         return out
 
     def summary(self) -> dict[str, object]:

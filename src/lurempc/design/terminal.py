@@ -53,12 +53,13 @@ def design_terminal_region(
     R : array_like, shape (m, m)
         Stage-cost weight, symmetric ≻ 0.
     tau : float, optional
-        S-procedure multiplier. ``None`` searches τ (Remark 1) on log10 τ: from the
-        centre of ``tau_bracket`` along the slope d(log det X)/dτ, which the multiplier
+        S-procedure multiplier. ``None`` searches τ (Remark 1) on log10 τ, locally: from
+        the centre of ``tau_bracket`` along the slope d(log det X)/dτ, which the multiplier
         of (26) gives at each solve (the envelope theorem), until it changes sign, then a
-        safeguarded secant search on the slope (about 6–10 designs); a 9-point log grid
-        refined by a bounded Brent search where the centre is infeasible. The evaluated
-        pairs are in ``result.tau_search``.
+        safeguarded secant search on the slope (typically 3–16 designs, more when the
+        optimum lies decades from the centre); a 9-point log grid refined by a bounded
+        Brent search where the centre is infeasible. The evaluated pairs are in
+        ``result.tau_search``.
     alpha_max : float, optional
         Upper bound on α (Remark 3). Required when ``tau`` is None: without it the
         optimal log det X is nondecreasing in τ ((X, Y, cα, cτ) stays feasible for
@@ -82,8 +83,9 @@ def design_terminal_region(
         If (26)–(27) have no solution (for every τ of the bracket, when searching).
     VerificationError
         If the solver's answer fails the independent check.
-    ValueError
-        If Q is not symmetric PSD, R not symmetric PD, or tau=None without alpha_max.
+    ArgumentError
+        If Q is not symmetric PSD, R not symmetric PD, or tau=None without alpha_max (a
+        subclass of ValueError).
 
     Examples
     --------
