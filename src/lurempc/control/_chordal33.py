@@ -91,7 +91,9 @@ class ChordalProblem33:
             solver_options=options, margin=Ti @ Ti.T,
         )  # fmt: skip
         elapsed = time.perf_counter() - t0
-        setup = max(elapsed - ans.solve_time, 0.0)
+        # the fixed cost: assembly, Clarabel's setup and its initial point (one factorisation,
+        # counted as one iteration of its solve time)
+        setup = max(elapsed - ans.solve_time * ans.iterations / (ans.iterations + 1), 0.0)
         info = {"solver_time": elapsed, "iterations": ans.iterations, "detail": ans.detail, "setup_time": setup}
         if ans.status in INFEASIBLE_STATUSES or ans.X is None or ans.Y is None or ans.alpha is None:
             return ConicSolution(ans.status, None, None, None, **info)  # type: ignore[arg-type]
