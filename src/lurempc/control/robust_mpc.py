@@ -17,10 +17,12 @@ coordinates scaled by the first solution and by α_{k−1} (an exact change of v
 * **Solvers.** From the second step of a run, a dense interior-point method in C
   (:mod:`lurempc.control._ipm33`, compiled at first use and cached on disk), started at
   the scaled previous certificate; for n > ``IPM_MAX_STATES``, Clarabel on data rebuilt at
-  each step with its chordal decomposition (:mod:`lurempc.control._chordal33`). Clarabel
-  on the data built once (:mod:`lurempc.control._conic`) solves the first problem of a
-  run, every problem when no C compiler exists or ``solver="clarabel"``, and any problem
-  where the first solver gives nothing acceptable. ``info["solver"]`` says which.
+  each step with its chordal decomposition (:mod:`lurempc.control._chordal33`), which also
+  tries the first problem of a run. Clarabel on the data built once
+  (:mod:`lurempc.control._conic`) solves the first problem of a run (where the chordal
+  solve gives no certificate, or n ≤ ``IPM_MAX_STATES``), every problem when no C compiler
+  exists or ``solver="clarabel"``, and any problem where the first solver gives nothing
+  acceptable. ``info["solver"]`` says which.
 * **Acceptance** (:mod:`lurempc.control._online`). Every answer, whatever the solver's
   status, is verified (:class:`lurempc.certify.OnlineVerifier`: the margins of
   :func:`lurempc.certify.certify`) and applied only if α_k ≤ α_{k−1}(1 + ROW_TOL).
@@ -151,7 +153,9 @@ class RobustMPC:
         data rebuilt at each step, with its chordal decomposition, in the coordinates of the
         previous certificate (:mod:`lurempc.control._chordal33`); else Clarabel on the data
         built once. "ipm" the IPM or an error; "clarabel" Clarabel on the data built once
-        only. The first problem of a run is always Clarabel's, on the data built once.
+        only. The first problem of a run is always Clarabel's: with the chordal
+        decomposition for the larger n of "auto", else (or if that gives no certificate)
+        on the data built once.
 
     Notes
     -----
