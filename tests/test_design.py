@@ -100,7 +100,7 @@ difference's error is ~ SOLVER_RTOL·|log det X|/h plus O(h²) (measured ≤ 2e-
 def test_tau_slope_is_the_derivative_of_the_optimum(arm, tau):
     """The envelope theorem: ⟨Y, ∂F/∂τ⟩ with Y the multiplier of (26) is d(log det X*)/dτ."""
     kw = dict(theorem="Theorem 2", Q=arm.Q, R=arm.R, alpha_max=5.0)
-    d, slope = ellipsoid_design.design_and_slope(arm.system, arm.constraints, tau=tau, **kw)
+    d, slope = ellipsoid_design.design_and_slope(arm.system, arm.constraints, tau=tau, searching=True, **kw)
     h = 1e-3 * tau
     up = ellipsoid_design.max_volume_design(arm.system, arm.constraints, tau=tau + h, **kw).log_det
     down = ellipsoid_design.max_volume_design(arm.system, arm.constraints, tau=tau - h, **kw).log_det

@@ -403,6 +403,7 @@ def solve_max_volume(
     alpha_max: float | None = None,
     K: FloatArray | None = None,
     solver_options: dict[str, Any] | None = None,
+    with_slope: bool = False,
 ) -> ConicAnswer:
     """Solve (16) (``halves`` None) or (31), optionally with Y = K X for a fixed gain K.
 
@@ -421,9 +422,9 @@ def solve_max_volume(
     -------
     ConicAnswer
         The status in CVXPY's words (:data:`lurempc._solver.CLARABEL_STATUS`); X, Y, α are
-        None unless a finite answer came back. The caller verifies it. ``tau_slope`` is
-        d(log det X)/dτ at the optimum (:func:`_tau_derivative`), the same in every
-        coordinates x = T x̃ (log det X̃ differs from log det X by a constant).
+        None unless a finite answer came back. The caller verifies it. With ``with_slope``,
+        ``tau_slope`` is d(log det X)/dτ at the optimum (:func:`_tau_derivative`), the same in
+        every coordinates x = T x̃ (log det X̃ differs from log det X by a constant).
     """
     C, D = constraints.lmi_rows()
     V = _layout(system.n, system.m, with_Y=K is None, stacked=_stacked_count(D, K))
@@ -432,9 +433,8 @@ def solve_max_volume(
     if alpha_max is not None:
         blocks.append(_nonnegative(_constant([[alpha_max]]) - _alpha_times(V, [[1.0]])))
     log_det, q = _log_det_cones(V)
-    return _solve(
-        V, _assemble(V, blocks + log_det, q), solver_options, _tau_derivative(V, system, tau, halves, K, decrease)
-    )
+    slope = _tau_derivative(V, system, tau, halves, K, decrease) if with_slope else None
+    return _solve(V, _assemble(V, blocks + log_det, q), solver_options, slope)
 
 
 def _tau_derivative(

@@ -99,7 +99,8 @@ def design_and_slope(
     solver_options: dict[str, Any] | None = None,
     searching: bool = False,
 ) -> tuple[FeedbackDesign, float | None]:
-    """Solve (16) or (31) for a fixed τ, verify; the design and d(log det X)/dτ at τ (or None).
+    """Solve (16) or (31) for a fixed τ, verify; the design and, for an evaluation of the τ
+    search (``searching``), d(log det X)/dτ at τ (else None).
 
     The slope is the solver's, from the multiplier of (9)/(26) (the envelope theorem: see
     :func:`lurempc.design._conic_design.solve_max_volume`), of the solve that gave the design;
@@ -129,8 +130,9 @@ def design_and_slope(
 
     def attempt(T: FloatArray) -> Candidate:
         X, K, alpha, status, slope = solve_in(
-            system, rows, T, tau=tau, halves=halves, alpha_max=alpha_max, solver_options=solver_options, what=what
-        )
+            system, rows, T, tau=tau, halves=halves, alpha_max=alpha_max, solver_options=solver_options, what=what,
+            with_slope=searching,
+        )  # fmt: skip
         Qh, Rh = (None, None) if halves is None else halves
         return candidate(system, rows, X, K, alpha, tau, status, Q_half=Qh, R_half=Rh, tau_slope=slope)
 
@@ -253,9 +255,11 @@ def solve_in(
     K: FloatArray | None = None,
     solver_options: dict[str, Any] | None = None,
     what: str,
+    with_slope: bool = False,
 ) -> tuple[FloatArray, FloatArray, float, str, float | None]:
     """Solve (16)/(31) (or either with Y = K X) in the coordinates x = T x̃; map (X, K, α) back,
-    with the status and d(log det X)/dτ (the same in every coordinates; None if not known).
+    with the status and, ``with_slope``, d(log det X)/dτ (the same in every coordinates; None
+    without ``with_slope`` or a finite multiplier).
 
     The change of variables is exact: the transformed plant is (T⁻¹AT, T⁻¹B, T⁻¹G, HT),
     the rows c_iᵀT, Q's factor Tᵀ Q^{1/2} (any F with F Fᵀ = TᵀQT serves in (26)), a fixed
@@ -276,7 +280,14 @@ def solve_in(
     def solve() -> ConicAnswer:
         answers.append(
             solve_max_volume(
-                s, c, tau=tau, halves=scaled, alpha_max=alpha_max, K=K_fixed, solver_options=solver_options
+                s,
+                c,
+                tau=tau,
+                halves=scaled,
+                alpha_max=alpha_max,
+                K=K_fixed,
+                solver_options=solver_options,
+                with_slope=with_slope,
             )
         )
         return answers[-1]
@@ -442,9 +453,7 @@ def search_tau(
 
         if not _slope_search(evaluate, np.log10(lo), np.log10(hi), what):
             _grid_search(lambda u: evaluate(u)[0], np.log10(lo), np.log10(hi), what)
-    feasible = {k: v[0] for k, v in cache.items() if v[0] is not None}
-    if not feasible:
-        raise InfeasibleError(f"{what}: infeasible for every tau tried in [{lo:g}, {hi:g}]", status="infeasible")
+    feasible = {k: v[0] for k, v in cache.items() if v[0] is not None}  # not empty: the grid raises then
     best = feasible[max(feasible, key=lambda k: feasible[k].log_det)]
     history = tuple(sorted((float(10.0**k), float(v.log_det)) for k, v in feasible.items()))
     LOGGER.info("%s: best tau=%.6g, log det X=%.8g (%d designs)", what, best.tau, best.log_det, len(cache))
