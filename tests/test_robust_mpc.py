@@ -141,9 +141,8 @@ STATES = {
 }
 
 
-@pytest.mark.parametrize("name", list(STATES))
-def test_direct_clarabel_equals_cvxpy(arm, halves, problem, name):
-    x = np.array(STATES[name])
+def _reference(arm, halves, x):
+    """(X, K, α) of (33) at x from the CVXPY reference formulation."""
     lp = sdp.build_problem(
         arm.system,
         arm.constraints,
@@ -155,7 +154,13 @@ def test_direct_clarabel_equals_cvxpy(arm, halves, problem, name):
     )
     lp.point.value = x
     sdp.solve(lp, what="reference")
-    Xc, Kc, ac = sdp.values(lp)
+    return sdp.values(lp)
+
+
+@pytest.mark.parametrize("name", list(STATES))
+def test_direct_clarabel_equals_cvxpy(arm, halves, problem, name):
+    x = np.array(STATES[name])
+    Xc, Kc, ac = _reference(arm, halves, x)
     problem.set_preconditioner(np.eye(arm.system.n))
     plain = problem.solve(x)
     # exact rescaling: T from the plain solution, σ deliberately off by 30 %
@@ -260,13 +265,7 @@ def test_chordal_step_is_the_optimum_of_33(arm, halves, name):
     rows = check_problem(arm.system, arm.constraints, what="test")
     chordal = ChordalProblem33(arm.system, rows, tau=arm.tau, Q_half=halves[0], R_half=halves[1])
     x = np.array(STATES[name])
-    lp = sdp.build_problem(
-        arm.system, arm.constraints, tau=arm.tau, objective="min_alpha", Q_half=halves[0], R_half=halves[1],
-        with_point=True,
-    )  # fmt: skip
-    lp.point.value = x
-    sdp.solve(lp, what="reference")
-    Xc, Kc, ac = sdp.values(lp)
+    Xc, Kc, ac = _reference(arm, halves, x)
     sol = chordal.solve(x, X_previous=X_prev)
     assert sol.status == "optimal"
     assert sol.alpha == pytest.approx(ac, rel=ALPHA_RTOL)
