@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg as sla
 from scipy.integrate import solve_ivp
 
-from lurempc import lmi
+from lurempc import _cache, lmi
 from lurempc._problem import check_problem
 from lurempc.certify import OnlineVerifier
 from lurempc.control import _ipm33
@@ -47,9 +47,8 @@ def test_the_ipms_data_are_the_preconditioned_blocks(arm, setup, rng):
     T = np.linalg.cholesky(np.eye(n) + 0.3 * (lambda A: A @ A.T)(rng.normal(size=(n, n))))
     sigma, x, zhat = 0.37, rng.normal(size=n), rng.normal(size=blocks.n_vars)
     ipm.set_preconditioner(T)
-    ipm._set_sigma(sigma)
-    fl = ipm._flat
-    F0 = (fl.h0 + fl.Hx @ x) * ipm._w_const
+    ipm._set_data(x, sigma)  # F and F0 as the C code's ipm_scale_data writes them
+    F0, fl = ipm._F0, ipm._flat
     start = np.concatenate([[0], np.cumsum([k * k for k in blocks.sizes])])
     startF = np.concatenate([[0], np.cumsum([blocks.n_vars * k * k for k in blocks.sizes])])
     v = sigma * (fl.from_hat @ zhat)  # [vec X, vec Y, α] = σ L ẑ, unpacked
@@ -124,19 +123,19 @@ def test_outcomes_outside_the_region_and_on_bad_data(arm, setup):
 
 
 def test_without_a_compiler_there_is_no_ipm(monkeypatch):
-    monkeypatch.setattr(_ipm33, "c_compiler", lambda: None)
+    monkeypatch.setattr(_cache, "c_compiler", lambda: None)
     lib, note = load_library()
     assert lib is None and "no C compiler" in note
 
 
 def test_a_failed_build_falls_back_with_the_reason(monkeypatch, tmp_path):
     monkeypatch.setenv("LUREMPC_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(_ipm33, "_LOADED", {})
+    monkeypatch.setattr(_cache, "_LOADED", {})
 
     def broken(*args, **kwargs):
         raise RuntimeError("the C compiler failed: error: something")
 
-    monkeypatch.setattr(_ipm33, "compile_shared_library", broken)
+    monkeypatch.setattr(_cache, "compile_shared_library", broken)
     lib, note = load_library()
     assert lib is None and "could not be compiled" in note and "something" in note
     assert [p for p in (tmp_path / "ipm33").iterdir() if p.suffix != ".lock"] == []  # no half entry (a lock may stay)
@@ -144,10 +143,10 @@ def test_a_failed_build_falls_back_with_the_reason(monkeypatch, tmp_path):
 
 def test_the_cache_key_follows_source_compiler_and_flags(monkeypatch, tmp_path):
     keys = []
-    monkeypatch.setattr(_ipm33, "_LOADED", {})
-    monkeypatch.setattr(_ipm33, "cached_entry", lambda kind, key, names, build: keys.append(key) or tmp_path)
-    monkeypatch.setattr(_ipm33.ctypes, "CDLL", lambda path: (_ for _ in ()).throw(OSError("not loaded")))
-    monkeypatch.setattr(_ipm33, "c_compiler", lambda: "/usr/bin/cc")
+    monkeypatch.setattr(_cache, "_LOADED", {})
+    monkeypatch.setattr(_cache, "cached_entry", lambda kind, key, names, build: keys.append(key) or tmp_path)
+    monkeypatch.setattr(_cache.ctypes, "CDLL", lambda path: (_ for _ in ()).throw(OSError("not loaded")))
+    monkeypatch.setattr(_cache, "c_compiler", lambda: "/usr/bin/cc")
     load_library()
     changed = tmp_path / "_ipm33.c"
     changed.write_bytes(_ipm33.SOURCE.read_bytes() + b"\n/* changed */\n")
@@ -155,6 +154,6 @@ def test_the_cache_key_follows_source_compiler_and_flags(monkeypatch, tmp_path):
     load_library()
     monkeypatch.setattr(_ipm33, "CFLAGS", (*_ipm33.CFLAGS, "-O3"))
     load_library()
-    monkeypatch.setattr(_ipm33, "c_compiler", lambda: "/usr/bin/clang-that-does-not-exist")
+    monkeypatch.setattr(_cache, "c_compiler", lambda: "/usr/bin/clang-that-does-not-exist")
     load_library()
     assert len(keys) == 4 and len(set(keys)) == 4

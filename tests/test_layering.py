@@ -21,7 +21,7 @@ PACKAGE = Path(lurempc.__file__).parent
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("foundation", ("errors", "_version", "_validation", "_logging", "_files", "_schema", "_solver", "_cache")),
     ("values", ("system", "constraints", "ellipsoid", "_problem", "nonlinearities")),
-    ("mathematics", ("lmi", "certify", "sector_check", "sector_fit", "sector_margin")),
+    ("mathematics", ("lmi", "_verify33", "certify", "sector_check", "sector_fit", "sector_margin")),
     ("certificates", ("_documents", "export_c", "lookup")),
     ("design", ("design",)),
     ("control", ("control",)),

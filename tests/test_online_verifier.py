@@ -113,3 +113,63 @@ def test_scaled_certificate_needs_a_positive_factor():
     for bad in (0.0, -1.0, np.nan, np.inf):
         with pytest.raises(ArgumentError, match="s must be"):
             scaled_certificate(cert, bad)
+
+
+SHAPE_ATOL = 1e-13
+"""|λ_min(X) of the compiled verifier − NumPy's| / ‖X‖₂: two backward-stable eigenvalue methods
+(Jacobi, LAPACK's divide and conquer), each accurate to a small multiple of ε‖X‖₂."""
+
+
+@pytest.mark.parametrize("path", ["compiled", "numpy"])
+def test_certify_solution_equals_certify_on_every_path(arm, certificates, rng, path, monkeypatch):
+    """The compiled verifier (Jacobi eigenvalues, one C call) and the NumPy one give certify's
+    margins for passing and failing answers, and None where no gain exists."""
+    system = _plants(arm)["arm with a range"]
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    ver = OnlineVerifier(system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    if path == "numpy":
+        monkeypatch.setattr(ver, "_compiled", None)
+    elif ver._compiled is None:
+        pytest.skip(f"no compiled verifier here: {ver.note}")
+    verdicts, none = [], 0
+    for X, K, a, x in _candidates(certificates, rng):
+        got = ver.certify_solution(X, K @ X, a, x)
+        if np.linalg.eigvalsh(0.5 * (X + X.T))[0] <= 0.0:
+            assert got is None
+            none += 1
+            continue
+        K2, cert, Xinv = got
+        Xs = 0.5 * (X + X.T)
+        assert np.allclose(K2, K @ X @ np.linalg.inv(Xs), rtol=1e-8, atol=1e-10)
+        assert np.allclose(Xinv @ Xs, np.eye(len(X)), atol=1e-8)
+        ref = certify(system, arm.constraints, Xs, K2, a, arm.tau, Q_half=Qh, R_half=Rh, point=x)
+        for name in ("decrease_margin", "row_margin", "inclusion_margin"):
+            assert abs(getattr(cert, name) - getattr(ref, name)) <= MARGIN_TOL, (name, cert, ref)
+        assert abs(cert.shape_margin - ref.shape_margin) <= SHAPE_ATOL * np.linalg.norm(Xs, 2)
+        assert cert.ok == ref.ok
+        verdicts.append(ref.ok)
+    assert none > 0 and sum(verdicts) >= 50 and len(verdicts) - sum(verdicts) >= 100
+    X, K, a, x = certificates[0]
+    for bad in (np.full_like(K, np.nan), np.full_like(K, np.inf)):
+        assert ver.certify_solution(X, bad, a, x) is None
+    assert ver.certify_solution(X, K @ X, np.nan, x) is None
+    assert ver.certify_solution(np.where(np.eye(len(X)) > 0, np.inf, X), K @ X, a, x) is None
+    no_point = ver.certify_solution(X, K @ X, a, None)
+    assert no_point is not None and no_point[1].inclusion_margin is None
+
+
+def test_the_compiled_verifier_falls_back_to_lapack_when_jacobi_fails(arm, certificates, monkeypatch):
+    """A Jacobi iteration that does not converge (code FAILED) is not a verdict: LAPACK decides."""
+    from lurempc import _verify33
+
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    ver = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    if ver._compiled is None:
+        pytest.skip(f"no compiled verifier here: {ver.note}")
+    X, K, a, x = certificates[0]
+    want = ver.certify_solution(X, K @ X, a, x)
+    real = ver._compiled.__call__
+    monkeypatch.setattr(ver, "_compiled", lambda *args: (_verify33.FAILED, *real(*args)[1:]))
+    got = ver.certify_solution(X, K @ X, a, x)
+    assert got is not None and want is not None and got[1].ok and want[1].ok
+    assert abs(got[1].decrease_margin - want[1].decrease_margin) <= MARGIN_TOL

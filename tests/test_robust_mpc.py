@@ -220,11 +220,13 @@ def test_the_papers_closed_loop_is_unchanged(arm, nominal, solver):
 
 
 def test_without_a_compiler_clarabel_solves_every_step(arm, monkeypatch):
-    from lurempc.control import _ipm33
+    """No compiler: Clarabel solves and NumPy verifies every step."""
+    from lurempc import _cache
 
-    monkeypatch.setattr(_ipm33, "c_compiler", lambda: None)
+    monkeypatch.setattr(_cache, "c_compiler", lambda: None)
     mpc = _mpc(arm)
     assert mpc.backend == "clarabel" and "no C compiler" in mpc.backend_note
+    assert mpc._verifier._compiled is None and "no C compiler" in mpc._verifier.note
     tr = _run(arm, mpc, t_final=0.5)
     assert {i["solver"] for i in tr.step_info} == {"clarabel"}
     assert tr.final_cost == pytest.approx(nominal_cost_until(arm, 0.5), rel=J_RTOL)

@@ -26,16 +26,18 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import ctypes
 import hashlib
 import json
 import os
+import platform
 import shutil
 import stat
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from functools import cache
 from pathlib import Path
 from typing import TypeVar
@@ -379,6 +381,45 @@ def compile_shared_library(
     if proc.returncode != 0:
         raise RuntimeError(f"the C compiler failed: {output.strip()[:2000]}")
     LOGGER.info("compiled %s in %.1f s", source.name, time.perf_counter() - start)
+
+
+_LOADED: dict[str, ctypes.CDLL] = {}
+
+
+def load_shared_library(
+    kind: str, source: Path, flags: Sequence[str], declare: Callable[[ctypes.CDLL], None], *, label: str
+) -> tuple[ctypes.CDLL | None, str]:
+    """The library of one C file of the package, compiled into the cache at first use, and a note.
+
+    The entry's key is made of the source, the compiler and its version, the flags and the
+    platform, so a changed source or compiler is never served stale. ``declare(lib)`` sets
+    the functions' argument types. Returns (None, the reason) without a compiler, or if the
+    build or the load fails (with a warning): the caller then keeps its Python path. The
+    note reads "compiled <label> (<compiler>)".
+    """
+    cc = c_compiler()
+    if cc is None:
+        return None, "no C compiler found (gcc, clang, cc or $CC)"
+    try:
+        text = source.read_bytes()
+    except OSError as exc:  # pragma: no cover - the source is package data
+        return None, f"the source {source.name} is missing: {exc}"
+    key = cache_key(kind, text, compiler_identity(cc), " ".join(flags), sys.platform, platform.machine())
+    if key not in _LOADED:
+        name = f"{kind}.so"
+        try:
+
+            def build(folder: Path) -> None:
+                compile_shared_library(source, folder / name, flags=list(flags), compiler=cc)
+
+            entry = cached_entry(kind, key, [name], build)
+            lib = ctypes.CDLL(str(entry / name))
+            declare(lib)
+        except (OSError, RuntimeError, AttributeError) as exc:
+            LOGGER.warning("the compiled %s is not available, the Python path is used instead: %s", label, exc)
+            return None, f"{source.name} could not be compiled or loaded: {exc}"
+        _LOADED[key] = lib
+    return _LOADED[key], f"compiled {label} ({Path(cc).name})"
 
 
 def _wait(proc: subprocess.Popen[str], start: float) -> str:

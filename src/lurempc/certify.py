@@ -34,7 +34,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from . import lmi
+from . import _verify33, lmi
 from ._validation import FloatArray, symmetric
 from .constraints import Constraints
 from .errors import ArgumentError, VerificationError
@@ -232,14 +232,19 @@ def _nesting_margin(X: FloatArray, X_outer: FloatArray) -> float:
 class OnlineVerifier:
     r"""The margins of :func:`certify` with the cost LMI (26) and a point, for one plant, faster.
 
-    For the online step of Theorem 3 (about 0.2 ms instead of 0.4 ms on the robot arm).
-    Same formulas, same eigenvalue tests, same tolerances, the same :class:`Certificate`;
-    only the assembly of (26) differs. (26) is linear in (X, Y, α) with no constant term,
-    so ``M = Φ [vec X; vec Y; α]`` exactly, with the columns of Φ evaluated once by
-    :func:`lurempc.lmi.cost_decrease` at the unit vectors of the plain unknowns (no solver
-    coordinates are involved). One ``eigh`` of X gives λ_min(X), x_kᵀX⁻¹x_k and X⁻¹. The
-    rows are the constraints and the sector's range, as in :func:`certify`. The margins
-    equal those of :func:`certify` to rounding (≤ 1e-12 on the arm's candidates).
+    For the online step of Theorem 3. Same formulas, same eigenvalue tests, same
+    tolerances, the same :class:`Certificate`; only the assembly of (26) differs. (26) is
+    linear in (X, Y, α) with no constant term, so ``M = Φ [vec X; vec Y; α]`` exactly, with
+    the columns of Φ evaluated once by :func:`lurempc.lmi.cost_decrease` at the unit
+    vectors of the plain unknowns (no solver coordinates are involved). One eigenvalue
+    decomposition of X gives λ_min(X), x_kᵀX⁻¹x_k and X⁻¹. The rows are the constraints and
+    the sector's range, as in :func:`certify`. The margins equal those of :func:`certify`
+    to rounding (≤ 1e-12 on the arm's candidates).
+
+    :meth:`certify_solution` runs in compiled code where a C compiler exists
+    (:mod:`lurempc._verify33`: one call, Jacobi eigenvalues, no code shared with any
+    solver; ``note`` says which path is used), else, or if its eigenvalue iteration does
+    not converge, with NumPy and LAPACK.
 
     Parameters
     ----------
@@ -263,6 +268,10 @@ class OnlineVerifier:
             R = system.range_rows()
             C, D = np.vstack([C, R]), np.vstack([D, np.zeros((R.shape[0], m))])
         self._C, self._D = np.array(C, dtype=float), np.array(D, dtype=float)
+        self._compiled: _verify33.CompiledMargins | None = None
+        lib, self.note = _verify33.load_library()
+        if lib is not None and self._C.shape[0] >= 1 and max(n, self._k) <= _verify33.largest_matrix(lib):
+            self._compiled = _verify33.CompiledMargins(lib, self._Phi, self._C, self._D, n, m, self._k)
 
     def certify(self, X: FloatArray, K: FloatArray, alpha: float, point: FloatArray | None = None) -> Certificate:
         """``certify(system, constraints, X, K, α, τ, Q_half=, R_half=, point=)``."""
@@ -279,6 +288,17 @@ class OnlineVerifier:
         (K, Certificate, X⁻¹), or None
             None if an entry is not finite or X is not positive definite (no gain exists).
         """
+        if self._compiled is not None:
+            code, K_c, Xinv_c = self._compiled(X, Y, alpha, point)
+            if code in (_verify33.NOT_FINITE, _verify33.NOT_DEFINITE):
+                return None
+            if code == _verify33.OK:
+                d, r, sh, inc = self._compiled.margins
+                cert = Certificate(
+                    decrease_margin=d, row_margin=r, shape_margin=sh, inclusion_margin=None if point is None else inc
+                )
+                return K_c, cert, Xinv_c
+            # FAILED (the Jacobi method did not converge): LAPACK decides below
         X, Y = np.asarray(X, dtype=float), np.asarray(Y, dtype=float)
         if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Y)) and np.isfinite(alpha)):
             return None

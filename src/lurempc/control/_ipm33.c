@@ -133,12 +133,11 @@ static void congruence_lower(const double *restrict Li, const double *restrict A
             for (int j = 0; j < k; j++) t[j] += l * a[j];
         }
     }
-    for (int i = 0; i < k; i++) /* W = T Li' : W_ij = sum_{p<=j} T_ip Li_jp */
+    for (int i = 0; i < k; i++) /* W = T Li' : W_ij = sum_{p<=j} T_ip Li_jp (j <= i), mirrored */
         for (int j = 0; j <= i; j++) {
-            double s = 0.0, s2 = 0.0;
+            double s = 0.0;
             for (int p = 0; p <= j; p++) s += T[i * k + p] * Li[j * k + p];
-            for (int p = 0; p <= i; p++) s2 += T[j * k + p] * Li[i * k + p];
-            W[i * k + j] = W[j * k + i] = 0.5 * (s + s2);
+            W[i * k + j] = W[j * k + i] = s;
         }
 }
 
@@ -250,7 +249,8 @@ typedef struct {
     int *sp_start, *sp_idx; /* nonzeros of F_bj: sp_idx/sp_val[sp_start[b*N+j] .. sp_start[b*N+j+1]) */
     double *sp_val, *mem;
     double *S, *Z, *Si, *LiS, *RZ, *LiZ, *rP, *dS, *dZ, *dSa, *dZa, *Cr; /* kk each */
-    double *W1, *W2, *W3, *G, *M, *LM, *rhs, *dz, *AZ;
+    double *W1, *W2, *W3, *G, *G2, *M, *LM, *rhs, *dz, *AZ;
+    int *vars; /* the variables of one block (gram_block) */
     double f0max, cmax;
 } work;
 
@@ -299,15 +299,17 @@ static int sparse_init(work *w) {
 /* Allocate and partition the work space; 1 if out of memory. */
 static int memory_init(work *w) {
     int kk = w->kk, km2 = w->km2, N = w->N;
-    size_t sz = (size_t)12 * kk + (size_t)6 * km2 + (size_t)N * km2 + (size_t)2 * N * N + (size_t)4 * N;
+    size_t sz = (size_t)12 * kk + (size_t)6 * km2 + (size_t)2 * N * km2 + (size_t)2 * N * N + (size_t)4 * N;
     w->mem = (double *)calloc(sz, sizeof(double));
-    if (!w->mem) return 1;
+    w->vars = (int *)malloc(sizeof(int) * (size_t)N);
+    if (!w->mem || !w->vars) return 1;
     double **kk_arrays[] = {&w->S, &w->Z, &w->Si, &w->LiS, &w->RZ, &w->LiZ,
                             &w->rP, &w->dS, &w->dZ, &w->dSa, &w->dZa, &w->Cr};
     double *p = w->mem;
     for (int i = 0; i < 12; i++) { *kk_arrays[i] = p; p += kk; }
     w->W1 = p; w->W2 = p + km2; w->W3 = p + 2 * km2; p += 6 * km2; /* W3: 2 km2, then 2 km2 spare */
     w->G = p; p += (size_t)N * km2;
+    w->G2 = p; p += (size_t)N * km2;
     w->M = p; w->LM = p + N * N; p += 2 * N * N;
     w->rhs = p; w->dz = p + N; w->AZ = p + 2 * N;
     w->f0max = 0.0; w->cmax = 0.0;
@@ -318,6 +320,7 @@ static int memory_init(work *w) {
 
 static void work_free(work *w) {
     free(w->mem);
+    free(w->vars);
     free(w->sp_start);
     free(w->sp_val);
 }
@@ -406,39 +409,46 @@ static int factorize(work *w) {
     return 0;
 }
 
-/* G_j = RZ' F_j LiS' for every nonzero F_bj of block b (into w->G), then M += <G_i, G_j>. */
+/* G_j = RZ' F_j LiS' for every nonzero F_bj of block b, then M += <G_i, G_j>.
+ * The nb_j matrices of the block's variables are laid out row by row across variables
+ * ([row][variable][column]) so that the product with RZ' runs over rows of length nb_j k_b,
+ * then transposed to one contiguous k_b x k_b matrix per variable for the Gram dots. */
 static void gram_block(work *w, int b) {
-    int kb = w->k[b], n2 = kb * kb, o = w->off[b], N = w->N, km2 = w->km2;
+    int kb = w->k[b], n2 = kb * kb, o = w->off[b], N = w->N;
     const double *R = w->RZ + o, *Li = w->LiS + o;
     double *restrict LiT = w->W2; /* Li' (upper triangular): row p holds Li[p.., p], contiguous */
     for (int p = 0; p < kb; p++)
         for (int cc = 0; cc < kb; cc++) LiT[p * kb + cc] = Li[cc * kb + p];
-    for (int j = 0; j < N; j++) {
-        if (!NZ(w, b, j)) continue;
-        double *Gj = w->G + (size_t)j * km2, *W1 = w->W1;
-        /* W1 = F_j Li' : W1[a, c] = sum_p F_j[a, p] Li'[p, c], p <= c (nonzeros of F_j only) */
-        memset(W1, 0, sizeof(double) * n2);
+    int *vars = w->vars, nv = 0;
+    for (int j = 0; j < N; j++) if (NZ(w, b, j)) vars[nv++] = j;
+    if (nv == 0) return;
+    int len = nv * kb; /* one row of the [row][variable][column] layout */
+    double *restrict Wr = w->G, *restrict Gt = w->G2;
+    memset(Wr, 0, sizeof(double) * (size_t)nv * n2);
+    for (int v = 0; v < nv; v++) { /* Wr[a][v][.] = (F_j Li')[a, .] from the nonzeros of F_j */
+        int j = vars[v];
         for (int q = SP_BEGIN(w, b, j); q < SP_END(w, b, j); q++) {
             int a = w->sp_idx[q] / kb, p = w->sp_idx[q] % kb;
             double f = w->sp_val[q];
-            double *restrict row = W1 + a * kb;
+            double *restrict row = Wr + (size_t)a * len + v * kb;
             const double *restrict lt = LiT + p * kb;
             for (int cc = p; cc < kb; cc++) row[cc] += f * lt[cc];
         }
-        /* Gj = R' W1 : Gj[a, cc] = sum_{p >= a} R[p, a] W1[p, cc] */
-        for (int a = 0; a < kb; a++) {
-            double *restrict g = Gj + a * kb;
-            for (int cc = 0; cc < kb; cc++) g[cc] = 0.0;
-            for (int p = a; p < kb; p++) {
-                double r = R[p * kb + a];
-                const double *restrict row = W1 + p * kb;
-                for (int cc = 0; cc < kb; cc++) g[cc] += r * row[cc];
-            }
+    }
+    for (int a = 0; a < kb; a++) { /* Gt[a][.][.] = sum_{p >= a} R[p, a] Wr[p][.][.] */
+        double *restrict g = Gt + (size_t)a * len;
+        for (int i = 0; i < len; i++) g[i] = 0.0;
+        for (int p = a; p < kb; p++) {
+            double r = R[p * kb + a];
+            const double *restrict row = Wr + (size_t)p * len;
+            for (int i = 0; i < len; i++) g[i] += r * row[i];
         }
     }
-    for (int j = 0; j < N; j++) if (NZ(w, b, j))
-        for (int i = 0; i <= j; i++) if (NZ(w, b, i))
-            w->M[i * N + j] += dot(w->G + (size_t)i * km2, w->G + (size_t)j * km2, n2);
+    for (int v = 0; v < nv; v++) /* G_v = Gt[.][v][.], contiguous (into Wr, no longer needed) */
+        for (int a = 0; a < kb; a++) memcpy(Wr + (size_t)v * n2 + a * kb, Gt + (size_t)a * len + v * kb, sizeof(double) * kb);
+    for (int v = 0; v < nv; v++)
+        for (int u = 0; u <= v; u++)
+            w->M[vars[u] * N + vars[v]] += dot(Wr + (size_t)u * n2, Wr + (size_t)v * n2, n2);
 }
 
 /* The Schur complement M (a Gram matrix) and its Cholesky factor LM; 1 if it fails. */
@@ -558,6 +568,43 @@ static int stop_status(const work *w, const measures *ms, int it, const ipm_sett
         return 4; /* diverging: (33) is probably infeasible at this state */
     if (it == st->max_iter) return 1;
     return -1;
+}
+
+/*
+ * The data of one solve in the scaled coordinates: F = G w[e_lin] with w = (1, sqrt(sigma), sigma)
+ * (nF entries; skipped if update_F is 0: sigma unchanged), and F0 = (h0 + Hx x) v[e_const] with
+ * v = (1/sigma, 1/sqrt(sigma), 1) (n0 entries; Hx row-major n0 x n). e_lin, e_const in {0, 1, 2}.
+ */
+void ipm_scale_data(int nF, const double *G, const unsigned char *e_lin, double sigma, int update_F, double *F,
+                    int n0, const double *h0, const double *Hx, int n, const double *x,
+                    const unsigned char *e_const, double *F0) {
+    double r = sqrt(sigma), w[3] = {1.0, r, sigma}, v[3] = {1.0 / sigma, 1.0 / r, 1.0};
+    if (update_F)
+        for (int i = 0; i < nF; i++) F[i] = G[i] * w[e_lin[i]];
+    for (int i = 0; i < n0; i++) {
+        const double *h = Hx + (size_t)i * n;
+        double s = h0[i];
+        for (int l = 0; l < n; l++) s += h[l] * x[l];
+        F0[i] = s * v[e_const[i]];
+    }
+}
+
+/* out = factor A v for A (rows x cols, row-major); 1 if an entry of out is not finite. The
+ * solver's start z = to_hat [vec X0, vec Y0, alpha0] / sigma (v given in three parts: v1 of
+ * n1 entries, v2 of n2, then the scalar v3) and its answer [vec X, vec Y, alpha] = sigma from_hat z. */
+int ipm_map(int rows, int cols, const double *A, const double *v1, int n1, const double *v2, int n2, double v3,
+            double factor, double *out) {
+    int bad = 0;
+    for (int i = 0; i < rows; i++) {
+        const double *a = A + (size_t)i * cols;
+        double s = 0.0;
+        for (int j = 0; j < n1; j++) s += a[j] * v1[j];
+        for (int j = 0; j < n2; j++) s += a[n1 + j] * v2[j];
+        if (n1 + n2 < cols) s += a[n1 + n2] * v3;
+        out[i] = factor * s;
+        bad |= !isfinite(out[i]);
+    }
+    return bad;
 }
 
 /*

@@ -19,18 +19,13 @@ cone bookkeeping). Its answers are verified like Clarabel's: the solver is never
 from __future__ import annotations
 
 import ctypes
-import platform
-import subprocess
-import sys
 import time
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 
 import numpy as np
 
-from .._cache import c_compiler, cache_key, cached_entry, compile_shared_library
-from .._logging import LOGGER
+from .._cache import load_shared_library
 from .._validation import FloatArray
 from ._blocks33 import Blocks33, precondition, sigma_exponents, smat, svec
 from ._conic import ConicSolution
@@ -38,9 +33,9 @@ from ._conic import ConicSolution
 __all__ = ["IPM33", "IPMSettings", "load_library", "IPM_STATUS", "DEFAULT_IPM_SETTINGS"]
 
 SOURCE = Path(__file__).with_name("_ipm33.c")
-LIBRARY = "ipm33.so"
-CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L")
-"""-O2: -O3 does not vectorise the k ≤ 10 loops further (measured no faster)."""
+CFLAGS = ("-O3", "-std=c99", "-D_POSIX_C_SOURCE=199309L")
+"""-O3 vectorises the Gram step, whose rows run over all the variables of a block (k_b × N
+long): 10–15 % less time per iteration than -O2 on the robot arm (measured, same answers)."""
 
 IPM_STATUS = {
     0: ("optimal", "solved"),
@@ -104,43 +99,9 @@ class IPMInfo(ctypes.Structure):
     ]
 
 
-@cache
-def _compiler_identity(cc: str) -> str:
-    """The first line of ``cc --version`` (part of the cache key), or "" if it cannot run."""
-    try:
-        done = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30, check=False)
-    except (OSError, subprocess.SubprocessError):
-        return ""
-    return (done.stdout or done.stderr).strip().splitlines()[0] if (done.stdout or done.stderr).strip() else ""
-
-
-_LOADED: dict[str, ctypes.CDLL] = {}
-
-
 def load_library() -> tuple[ctypes.CDLL | None, str]:
     """The compiled IPM (built into the cache at first use) and a note; (None, reason) without one."""
-    cc = c_compiler()
-    if cc is None:
-        return None, "no C compiler found (gcc, clang, cc or $CC)"
-    try:
-        source = SOURCE.read_bytes()
-    except OSError as exc:  # pragma: no cover - the source is package data
-        return None, f"the IPM source is missing: {exc}"
-    key = cache_key("ipm33", source, cc, _compiler_identity(cc), " ".join(CFLAGS), sys.platform, platform.machine())
-    if key not in _LOADED:
-        try:
-            entry = cached_entry("ipm33", key, [LIBRARY], lambda folder: _build(folder, cc))
-            lib = ctypes.CDLL(str(entry / LIBRARY))
-        except (OSError, RuntimeError) as exc:
-            LOGGER.warning("the compiled IPM is not available, Clarabel solves (33) instead: %s", exc)
-            return None, f"the IPM could not be compiled or loaded: {exc}"
-        _declare(lib)
-        _LOADED[key] = lib
-    return _LOADED[key], f"compiled IPM ({Path(cc).name})"
-
-
-def _build(folder: Path, cc: str) -> None:
-    compile_shared_library(SOURCE, folder / LIBRARY, flags=list(CFLAGS), compiler=cc)
+    return load_shared_library("ipm33", SOURCE, CFLAGS, _declare, label="IPM")
 
 
 def _declare(lib: ctypes.CDLL) -> None:
@@ -153,6 +114,15 @@ def _declare(lib: ctypes.CDLL) -> None:
     lib.ipm_solve.restype = ctypes.c_int
     lib.ipm_limits.argtypes = [ip, ip]
     lib.ipm_limits.restype = None
+    ub = ctypes.POINTER(ctypes.c_ubyte)
+    lib.ipm_scale_data.argtypes = [
+        ctypes.c_int, dp, ub, ctypes.c_double, ctypes.c_int, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, ub, dp,
+    ]  # fmt: skip
+    lib.ipm_scale_data.restype = None
+    vp = ctypes.c_void_p
+    lib.ipm_map.argtypes = [ctypes.c_int, ctypes.c_int, dp, vp, ctypes.c_int, vp, ctypes.c_int, ctypes.c_double,
+                            ctypes.c_double, dp]  # fmt: skip
+    lib.ipm_map.restype = ctypes.c_int
 
 
 def limits(lib: ctypes.CDLL) -> tuple[int, int]:
@@ -171,10 +141,10 @@ class _Flat:
     """The data of one preconditioner, flattened block after block as the C code reads them."""
 
     G: FloatArray  # linear part before σ-weights, block-major: for each block N matrices k×k
-    e_lin: np.ndarray  # σ-exponent index (0, 1, 2) of every entry of G
+    e_lin: np.ndarray  # σ-exponent index (0, 1, 2) of every entry of G (uint8)
     h0: FloatArray  # constant at x = 0 before σ-weights (Σk²,)
-    Hx: FloatArray  # (Σk², n)
-    e_const: np.ndarray  # σ-exponent index of every constant entry
+    Hx: FloatArray  # (Σk², n), row-major
+    e_const: np.ndarray  # σ-exponent index of every constant entry (uint8)
     nz: np.ndarray  # nz[b*N + j] = 1 iff the block-b matrix of ẑ_j is nonzero
     to_hat: FloatArray  # ẑ σ = to_hat @ [vec X, vec Y, α]
     from_hat: FloatArray  # [vec X, vec Y, α] = σ from_hat @ ẑ
@@ -184,7 +154,7 @@ def _flatten(blocks: Blocks33, T: FloatArray) -> _Flat:
     sc = precondition(blocks, T)
     N, n, m = blocks.n_vars, blocks.n, blocks.m
     expo = [
-        sigma_exponents(k, lead).astype(np.intp).ravel() for k, lead in zip(blocks.sizes, blocks.leads, strict=True)
+        sigma_exponents(k, lead).astype(np.ubyte).ravel() for k, lead in zip(blocks.sizes, blocks.leads, strict=True)
     ]
     G = np.concatenate([g.reshape(N, -1).ravel() for g in sc.G])
     e_lin = np.concatenate([np.tile(e, N) for e in expo])
@@ -238,22 +208,31 @@ class IPM33:
 
     def set_preconditioner(self, T: FloatArray) -> None:
         """Fix the coordinates X = σ T X̂ Tᵀ, Y = σ Ŷ Tᵀ, α = σ α̂ (see :mod:`._blocks33`)."""
-        self._flat = _flatten(self.blocks, T)
-        self._F = np.empty_like(self._flat.G)
-        self._F0 = np.empty_like(self._flat.h0)
+        fl = self._flat = _flatten(self.blocks, T)
+        self._F = np.empty_like(fl.G)
+        self._F0 = np.empty_like(fl.h0)
+        self._x = np.zeros(self.blocks.n)
         self._sigma: float | None = None
-        self._args = (  # the C call's arguments: pointers into arrays kept alive by self
-            len(self._sizes), _ptr(self._sizes, ctypes.c_int), len(self._z), _ptr(self._F0, ctypes.c_double),
-            _ptr(self._F, ctypes.c_double), _ptr(self._flat.nz, ctypes.c_ubyte), _ptr(self._c, ctypes.c_double),
-            _ptr(self._z, ctypes.c_double), ctypes.byref(self.settings), ctypes.byref(self._info),
+        dp, ub = ctypes.c_double, ctypes.c_ubyte
+        self._z_ptr = _ptr(self._z, dp)
+        self._args = (  # the C calls' arguments: pointers into arrays kept alive by self
+            len(self._sizes), _ptr(self._sizes, ctypes.c_int), len(self._z), _ptr(self._F0, dp),
+            _ptr(self._F, dp), _ptr(fl.nz, ub), _ptr(self._c, dp),
+            self._z_ptr, ctypes.byref(self.settings), ctypes.byref(self._info),
         )  # fmt: skip
+        self._scale_head = (fl.G.size, _ptr(fl.G, dp), _ptr(fl.e_lin, ub))  # ipm_scale_data: then σ, update
+        self._scale_tail = (
+            _ptr(self._F, dp), fl.h0.size, _ptr(fl.h0, dp), _ptr(fl.Hx, dp), self.blocks.n, _ptr(self._x, dp),
+            _ptr(fl.e_const, ub), _ptr(self._F0, dp),
+        )  # fmt: skip
+        self._to_hat = (*fl.to_hat.shape, _ptr(fl.to_hat, dp))  # ipm_map's rows, columns, A
+        self._from_hat = (*fl.from_hat.shape, _ptr(fl.from_hat, dp))
 
-    def _set_sigma(self, sigma: float) -> None:
-        if self._sigma != sigma:
-            r = np.sqrt(sigma)
-            np.multiply(self._flat.G, np.array([1.0, r, sigma])[self._flat.e_lin], out=self._F)
-            self._w_const = np.array([1.0 / sigma, 1.0 / r, 1.0])[self._flat.e_const]
-            self._sigma = sigma
+    def _set_data(self, x: FloatArray, sigma: float) -> None:
+        """F = G·σ^(e/2) (when σ changed) and F0 = (h0 + Hx x)·σ^(e/2 − 1), in the C code."""
+        self._x[:] = x
+        self._lib.ipm_scale_data(*self._scale_head, sigma, int(self._sigma != sigma), *self._scale_tail)
+        self._sigma = sigma
 
     def solve(
         self,
@@ -269,22 +248,23 @@ class IPM33:
         ``time_limit`` (s, from the call): the IPM stops before an iteration that would end
         past it; ``iter_time`` estimates one iteration before the first is measured.
         """
-        fl, st = self._flat, self.settings
-        self._set_sigma(scale)
-        np.multiply(fl.h0 + fl.Hx @ x, self._w_const, out=self._F0)
+        st = self.settings
+        self._set_data(x, float(scale))
         st.use_start = int(start is not None)
-        if start is not None:
-            X0, Y0, a0 = start
-            self._z[:] = fl.to_hat @ np.concatenate((X0.ravel(), Y0.ravel(), (a0,))) / scale
+        if start is not None:  # ẑ = to_hat [vec X0, vec Y0, α0] / σ
+            X0, Y0 = (np.ascontiguousarray(a, dtype=np.float64) for a in start[:2])
+            self._lib.ipm_map(*self._to_hat, X0.ctypes.data, X0.size, Y0.ctypes.data, Y0.size, float(start[2]),
+                              1.0 / scale, self._z_ptr)  # fmt: skip
         st.time_limit = 0.0 if time_limit is None else max(float(time_limit), 1e-12)
         st.iter_time = float(iter_time)
         t0 = time.perf_counter()
         self._lib.ipm_solve(*self._args)
         elapsed = time.perf_counter() - t0
         status, detail = IPM_STATUS.get(self._info.status, ("solver_error", "unknown"))
-        v = scale * (fl.from_hat @ self._z)
         n, m = self.blocks.n, self.blocks.m
-        if not np.all(np.isfinite(v)):
+        v = np.empty(n * n + m * n + 1)  # [vec X, vec Y, α] = σ from_hat ẑ
+        z = self._z.ctypes.data
+        if self._lib.ipm_map(*self._from_hat, z, self._z.size, None, 0, 0.0, scale, _ptr(v, ctypes.c_double)):
             return ConicSolution("solver_error", None, None, None, elapsed, int(self._info.iterations), detail)
         X, Y = v[: n * n].reshape(n, n), v[n * n : -1].reshape(m, n)
         return ConicSolution(status, X, Y, float(v[-1]), elapsed, int(self._info.iterations), detail)

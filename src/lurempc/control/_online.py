@@ -82,7 +82,8 @@ class Applied:
         cert = scaled_certificate(self.certificate, s)
         if not cert.ok:
             return None
-        return Applied.make(s * self.X, self.K, s * self.alpha, self.X_inv / s, cert)
+        # K and P = (sα)(sX)⁻¹ = αX⁻¹ are unchanged: the read-only arrays are shared
+        return Applied(_read_only(s * self.X), self.K, s * self.alpha, _read_only(self.X_inv / s), self.P, cert)
 
     def start(self) -> tuple[FloatArray, FloatArray, float]:
         """(X, Y, α) with Y = K X: a starting point for the interior-point method."""
