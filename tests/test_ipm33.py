@@ -120,6 +120,11 @@ def test_outcomes_outside_the_region_and_on_bad_data(arm, setup):
     assert (quick.status, quick.detail, quick.iterations) == ("user_limit", "time_limit", 0)
     again = ipm.solve(x0, scale=1.0)  # nothing of the stopped call remains
     assert again.status == "optimal"
+    n, m = arm.system.n, arm.system.m
+    with pytest.raises(ValueError, match="start must be"):  # the C code would read past the arrays
+        ipm.solve(x0, scale=1.0, start=(np.eye(n - 1), np.zeros((m, n)), 1.0))
+    with pytest.raises(ValueError, match="start must be"):
+        ipm.solve(x0, scale=1.0, start=(np.eye(n), np.zeros((m, n + 1)), 1.0))
 
 
 def test_without_a_compiler_there_is_no_ipm(monkeypatch):

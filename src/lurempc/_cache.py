@@ -387,15 +387,21 @@ _LOADED: dict[str, ctypes.CDLL] = {}
 
 
 def load_shared_library(
-    kind: str, source: Path, flags: Sequence[str], declare: Callable[[ctypes.CDLL], None], *, label: str
+    kind: str,
+    source: Path,
+    flags: Sequence[str],
+    declare: Callable[[ctypes.CDLL], None],
+    *,
+    label: str,
+    fallback: str,
 ) -> tuple[ctypes.CDLL | None, str]:
     """The library of one C file of the package, compiled into the cache at first use, and a note.
 
     The entry's key is made of the source, the compiler and its version, the flags and the
     platform, so a changed source or compiler is never served stale. ``declare(lib)`` sets
     the functions' argument types. Returns (None, the reason) without a compiler, or if the
-    build or the load fails (with a warning): the caller then keeps its Python path. The
-    note reads "compiled <label> (<compiler>)".
+    build or the load fails (with a warning that ends with ``fallback``, what the caller
+    does instead). The note reads "compiled <label> (<compiler>)".
     """
     cc = c_compiler()
     if cc is None:
@@ -416,7 +422,7 @@ def load_shared_library(
             lib = ctypes.CDLL(str(entry / name))
             declare(lib)
         except (OSError, RuntimeError, AttributeError) as exc:
-            LOGGER.warning("the compiled %s is not available, the Python path is used instead: %s", label, exc)
+            LOGGER.warning("the compiled %s is not available (%s); %s", label, exc, fallback)
             return None, f"{source.name} could not be compiled or loaded: {exc}"
         _LOADED[key] = lib
     return _LOADED[key], f"compiled {label} ({Path(cc).name})"

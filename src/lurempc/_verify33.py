@@ -50,7 +50,9 @@ def _declare(lib: ctypes.CDLL) -> None:
 
 def load_library() -> tuple[ctypes.CDLL | None, str]:
     """The compiled verifier (built into the cache at first use) and a note; (None, reason) without one."""
-    return load_shared_library("verify33", SOURCE, CFLAGS, _declare, label="verifier")
+    return load_shared_library(
+        "verify33", SOURCE, CFLAGS, _declare, label="verifier", fallback="NumPy and LAPACK verify instead"
+    )
 
 
 def largest_matrix(lib: ctypes.CDLL) -> int:

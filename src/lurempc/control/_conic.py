@@ -78,8 +78,9 @@ class ConicSolution:
     """The solver's own name for the outcome (the IPM's "max_iter" or "time_limit", Clarabel's
     "MaxTime", "Solved", ...)."""
     setup_time: float = 0.0
-    """Of ``solver_time``, the part before the first iteration (building and setting up data
-    rebuilt at each step; 0 for data built once)."""
+    """Of ``solver_time``, the part outside the iterations (building and setting up data rebuilt
+    at each step; the compiled IPM's data mapping before and after its C call; 0 for Clarabel
+    on data built once)."""
 
     @cached_property
     def K(self) -> FloatArray | None:

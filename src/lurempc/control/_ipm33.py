@@ -101,7 +101,7 @@ class IPMInfo(ctypes.Structure):
 
 def load_library() -> tuple[ctypes.CDLL | None, str]:
     """The compiled IPM (built into the cache at first use) and a note; (None, reason) without one."""
-    return load_shared_library("ipm33", SOURCE, CFLAGS, _declare, label="IPM")
+    return load_shared_library("ipm33", SOURCE, CFLAGS, _declare, label="IPM", fallback="Clarabel solves (33) instead")
 
 
 def _declare(lib: ctypes.CDLL) -> None:
@@ -245,26 +245,34 @@ class IPM33:
     ) -> ConicSolution:
         """Solve (33) at x with σ = ``scale``, from ``start`` = (X, Y, α) if given (else cold).
 
-        ``time_limit`` (s, from the call): the IPM stops before an iteration that would end
-        past it; ``iter_time`` estimates one iteration before the first is measured.
+        ``time_limit`` (s, from the C call): the IPM stops before an iteration that would end
+        past it; ``iter_time`` estimates one iteration before the first is measured. The
+        answer's ``solver_time`` is the whole call, its ``setup_time`` the part outside the C
+        call (the data's σ-scaling and the mapping of the start and of the answer), which the
+        deadline mode counts like a rebuilt problem's setup.
         """
-        st = self.settings
+        t_enter = time.perf_counter()
+        st, n, m = self.settings, self.blocks.n, self.blocks.m
         self._set_data(x, float(scale))
         st.use_start = int(start is not None)
         if start is not None:  # ẑ = to_hat [vec X0, vec Y0, α0] / σ
             X0, Y0 = (np.ascontiguousarray(a, dtype=np.float64) for a in start[:2])
+            if X0.shape != (n, n) or Y0.shape != (m, n):
+                raise ValueError(f"IPM33.solve: start must be (X {(n, n)}, Y {(m, n)}, α), got {X0.shape}, {Y0.shape}")
             self._lib.ipm_map(*self._to_hat, X0.ctypes.data, X0.size, Y0.ctypes.data, Y0.size, float(start[2]),
                               1.0 / scale, self._z_ptr)  # fmt: skip
         st.time_limit = 0.0 if time_limit is None else max(float(time_limit), 1e-12)
         st.iter_time = float(iter_time)
         t0 = time.perf_counter()
         self._lib.ipm_solve(*self._args)
-        elapsed = time.perf_counter() - t0
+        iterating = time.perf_counter() - t0
         status, detail = IPM_STATUS.get(self._info.status, ("solver_error", "unknown"))
-        n, m = self.blocks.n, self.blocks.m
         v = np.empty(n * n + m * n + 1)  # [vec X, vec Y, α] = σ from_hat ẑ
         z = self._z.ctypes.data
-        if self._lib.ipm_map(*self._from_hat, z, self._z.size, None, 0, 0.0, scale, _ptr(v, ctypes.c_double)):
-            return ConicSolution("solver_error", None, None, None, elapsed, int(self._info.iterations), detail)
+        bad = self._lib.ipm_map(*self._from_hat, z, self._z.size, None, 0, 0.0, scale, _ptr(v, ctypes.c_double))
         X, Y = v[: n * n].reshape(n, n), v[n * n : -1].reshape(m, n)
-        return ConicSolution(status, X, Y, float(v[-1]), elapsed, int(self._info.iterations), detail)
+        total = time.perf_counter() - t_enter  # the mapping before and after the C call: the "setup"
+        if bad:
+            return ConicSolution("solver_error", None, None, None, total, int(self._info.iterations), detail,
+                                 total - iterating)  # fmt: skip
+        return ConicSolution(status, X, Y, float(v[-1]), total, int(self._info.iterations), detail, total - iterating)

@@ -186,8 +186,9 @@ class RobustMPC:
     **Deadline (a soft real-time bound).** With ``deadline=d`` each call after the first
     forms the scaled certificate at once (about 60 µs of Python on the arm), then runs the
     online solver only if an iteration fits into what remains of d after the expected
-    verification and, for the rebuilt problem of large plants, its expected building and
-    setup (90th percentiles of the last 32 steps): the IPM stops before an iteration that
+    verification and the solver's fixed cost (the compiled IPM's data mapping around its
+    iterations; for the rebuilt problem of large plants, its building and setup) (90th
+    percentiles of the last 32 steps): the IPM stops before an iteration that
     would end past the limit, Clarabel gets the remaining time as its ``time_limit``. The
     better verified candidate is applied. *Guaranteed*, whatever the timing: a certified law
     at every sample while the plant stays in the sector, and α_k non-increasing. *Not
