@@ -119,8 +119,7 @@ def _declare(lib: ctypes.CDLL) -> None:
         ctypes.c_int, dp, ub, ctypes.c_double, ctypes.c_int, dp, ctypes.c_int, dp, dp, ctypes.c_int, dp, ub, dp,
     ]  # fmt: skip
     lib.ipm_scale_data.restype = None
-    vp = ctypes.c_void_p
-    lib.ipm_map.argtypes = [ctypes.c_int, ctypes.c_int, dp, vp, ctypes.c_int, vp, ctypes.c_int, ctypes.c_double,
+    lib.ipm_map.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, ctypes.c_int, dp, ctypes.c_int, ctypes.c_double,
                             ctypes.c_double, dp]  # fmt: skip
     lib.ipm_map.restype = ctypes.c_int
 
@@ -204,6 +203,12 @@ class IPM33:
         self._z = np.zeros(blocks.n_vars)
         self._c = np.zeros(blocks.n_vars)
         self._c[-1] = 1.0  # α = σ α̂
+        n, m = blocks.n, blocks.m
+        self._X0, self._Y0, self._v = np.zeros((n, n)), np.zeros((m, n)), np.zeros(n * n + m * n + 1)
+        dp = ctypes.c_double
+        self._start_ptrs = (_ptr(self._X0, dp), n * n, _ptr(self._Y0, dp), m * n)  # ipm_map's v1, n1, v2, n2
+        self._answer_ptrs = (_ptr(self._z, dp), blocks.n_vars, None, 0)
+        self._v_ptr = _ptr(self._v, dp)
         self.set_preconditioner(np.eye(blocks.n))
 
     def set_preconditioner(self, T: FloatArray) -> None:
@@ -256,20 +261,21 @@ class IPM33:
         self._set_data(x, float(scale))
         st.use_start = int(start is not None)
         if start is not None:  # ẑ = to_hat [vec X0, vec Y0, α0] / σ
-            X0, Y0 = (np.ascontiguousarray(a, dtype=np.float64) for a in start[:2])
-            if X0.shape != (n, n) or Y0.shape != (m, n):
-                raise ValueError(f"IPM33.solve: start must be (X {(n, n)}, Y {(m, n)}, α), got {X0.shape}, {Y0.shape}")
-            self._lib.ipm_map(*self._to_hat, X0.ctypes.data, X0.size, Y0.ctypes.data, Y0.size, float(start[2]),
-                              1.0 / scale, self._z_ptr)  # fmt: skip
+            X0, Y0, a0 = start
+            if np.shape(X0) != (n, n) or np.shape(Y0) != (m, n):
+                raise ValueError(f"IPM33.solve: start must be (X {(n, n)}, Y {(m, n)}, α), "
+                                 f"got {np.shape(X0)}, {np.shape(Y0)}")  # fmt: skip
+            np.copyto(self._X0, X0)
+            np.copyto(self._Y0, Y0)
+            self._lib.ipm_map(*self._to_hat, *self._start_ptrs, float(a0), 1.0 / scale, self._z_ptr)
         st.time_limit = 0.0 if time_limit is None else max(float(time_limit), 1e-12)
         st.iter_time = float(iter_time)
         t0 = time.perf_counter()
         self._lib.ipm_solve(*self._args)
         iterating = time.perf_counter() - t0
         status, detail = IPM_STATUS.get(self._info.status, ("solver_error", "unknown"))
-        v = np.empty(n * n + m * n + 1)  # [vec X, vec Y, α] = σ from_hat ẑ
-        z = self._z.ctypes.data
-        bad = self._lib.ipm_map(*self._from_hat, z, self._z.size, None, 0, 0.0, scale, _ptr(v, ctypes.c_double))
+        bad = self._lib.ipm_map(*self._from_hat, *self._answer_ptrs, 0.0, scale, self._v_ptr)  # σ from_hat ẑ
+        v = self._v.copy()  # [vec X, vec Y, α], the caller's to keep
         X, Y = v[: n * n].reshape(n, n), v[n * n : -1].reshape(m, n)
         total = time.perf_counter() - t_enter  # the mapping before and after the C call: the "setup"
         if bad:

@@ -47,7 +47,8 @@ would be set by the machine's preemption spikes)."""
 
 
 def _read_only(a: FloatArray) -> FloatArray:
-    a = np.asarray(a, dtype=float)
+    if type(a) is not np.ndarray or a.dtype != np.float64:  # the online step's arrays already are
+        a = np.asarray(a, dtype=float)
     a.setflags(write=False)
     return a
 
