@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import lurempc as lm
-from lurempc import lmi
+from lurempc import _cache, _verify33, lmi
 from lurempc.certify import OnlineVerifier, certify, scaled_certificate
 from lurempc.control.robust_mpc import RobustMPC
 from lurempc.errors import ArgumentError
@@ -127,10 +127,9 @@ def test_certify_solution_equals_certify_on_every_path(arm, certificates, rng, p
     system = _plants(arm)["arm with a range"]
     Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
     ver = OnlineVerifier(system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    compiled = _compiled_or_skip(ver) if path == "compiled" else None
     if path == "numpy":
         monkeypatch.setattr(ver, "_compiled", None)
-    elif ver._compiled is None:
-        pytest.skip(f"no compiled verifier here: {ver.note}")
     verdicts, none = [], 0
     for X, K, a, x in _candidates(certificates, rng):
         got = ver.certify_solution(X, K @ X, a, x)
@@ -138,6 +137,8 @@ def test_certify_solution_equals_certify_on_every_path(arm, certificates, rng, p
             assert got is None
             none += 1
             continue
+        if compiled is not None:  # the answer is the C code's, not LAPACK's fallback
+            assert compiled(X, K @ X, a, x)[0] == _verify33.OK
         K2, cert, Xinv = got
         Xs = 0.5 * (X + X.T)
         assert np.allclose(K2, K @ X @ np.linalg.inv(Xs), rtol=1e-8, atol=1e-10)
@@ -158,14 +159,58 @@ def test_certify_solution_equals_certify_on_every_path(arm, certificates, rng, p
     assert no_point is not None and no_point[1].inclusion_margin is None
 
 
-def test_the_compiled_verifier_falls_back_to_lapack_when_jacobi_fails(arm, certificates, monkeypatch):
-    """A Jacobi iteration that does not converge (code FAILED) is not a verdict: LAPACK decides."""
-    from lurempc import _verify33
+def _compiled_or_skip(ver):
+    """The verifier's compiled path; a skip only where no C compiler exists (a failed build fails)."""
+    if _cache.c_compiler() is None:
+        pytest.skip("no C compiler: no compiled verifier")
+    assert ver._compiled is not None, ver.note
+    return ver._compiled
 
+
+@pytest.mark.parametrize("s", [1e-170, 1e-100, 1e100, 1e200])
+def test_the_compiled_verifier_is_independent_of_the_scale(arm, certificates, s):
+    """(sX, sKX, sα) at √s x has the margins of (X, KX, α) at x but s·shape and s·rows
+    (homogeneity), on both paths, at scales where squares of the entries underflow or
+    overflow; a tiny indefinite X is no certificate."""
     Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
     ver = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
-    if ver._compiled is None:
-        pytest.skip(f"no compiled verifier here: {ver.note}")
+    compiled = _compiled_or_skip(ver)
+    numpy_path = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    numpy_path._compiled = None
+    X, K, a, x = certificates[0]
+    ref = numpy_path.certify_solution(X, K @ X, a, x)[1]
+    for v in (ver, numpy_path):
+        K2, cert, _ = v.certify_solution(s * X, s * (K @ X), s * a, np.sqrt(s) * x)
+        assert np.allclose(K2, K, rtol=1e-8, atol=1e-10)
+        assert abs(cert.decrease_margin - ref.decrease_margin) <= MARGIN_TOL
+        assert cert.shape_margin / s == pytest.approx(ref.shape_margin, rel=SHAPE_ATOL * np.linalg.cond(X))
+        assert abs(cert.inclusion_margin - ref.inclusion_margin) <= 1e-9
+        assert cert.row_margin == pytest.approx(1.0 - s * (1.0 - ref.row_margin), rel=1e-9)  # rows scale with s
+        assert ref.ok and cert.ok == (s < 1.0)
+    assert compiled(s * X, s * (K @ X), s * a, np.sqrt(s) * x)[0] == _verify33.OK
+    indefinite = s * np.diag([1.0, 1.0, 1.0, -1e-3]) @ np.eye(4)
+    assert ver.certify_solution(indefinite, np.zeros_like(K), s * a, None) is None
+    assert numpy_path.certify_solution(indefinite, np.zeros_like(K), s * a, None) is None
+
+
+def test_a_huge_finite_answer_fails_on_both_paths(arm, certificates):
+    """Y = 1e308: every row and (26) overflow to NaN or ∞; no path passes it (a NaN is not skipped)."""
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    ver = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    numpy_path = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    numpy_path._compiled = None
+    X, K, a, x = certificates[0]
+    with np.errstate(all="ignore"):
+        for v in (ver, numpy_path):
+            got = v.certify_solution(X, np.full_like(K, 1e308), a, x)
+            assert got is None or (not got[1].ok and not got[1].row_margin >= -1.0), got and got[1]
+
+
+def test_the_compiled_verifier_falls_back_to_lapack_when_jacobi_fails(arm, certificates, monkeypatch):
+    """A Jacobi iteration that does not converge (code FAILED) is not a verdict: LAPACK decides."""
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    ver = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    _compiled_or_skip(ver)
     X, K, a, x = certificates[0]
     want = ver.certify_solution(X, K @ X, a, x)
     real = ver._compiled.__call__
@@ -173,3 +218,20 @@ def test_the_compiled_verifier_falls_back_to_lapack_when_jacobi_fails(arm, certi
     got = ver.certify_solution(X, K @ X, a, x)
     assert got is not None and want is not None and got[1].ok and want[1].ok
     assert abs(got[1].decrease_margin - want[1].decrease_margin) <= MARGIN_TOL
+
+
+def test_the_note_says_which_path_verifies_and_shapes_are_checked(arm, certificates, monkeypatch):
+    """Where the compiled verifier cannot take the problem, NumPy verifies and ``note`` says so;
+    the compiled call refuses arrays of the wrong shape (the C code would read past them)."""
+    Qh, Rh = lmi.symmetric_sqrt(arm.Q), lmi.symmetric_sqrt(arm.R)
+    ver = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    compiled = _compiled_or_skip(ver)
+    assert ver.note.startswith("compiled verifier")
+    X, K, a, x = certificates[0]
+    for bad in ((X[:3, :3], K @ X, a, x), (X, (K @ X)[:, :3], a, x), (X, K @ X, a, x[:3]), (X[0], K @ X, a, x)):
+        with pytest.raises(ValueError, match="must have shapes"):
+            compiled(*bad)
+    monkeypatch.setattr(_verify33, "largest_matrix", lambda lib: 2)
+    small = OnlineVerifier(arm.system, arm.constraints, arm.tau, Q_half=Qh, R_half=Rh)
+    assert small._compiled is None and "NumPy" in small.note and "at most 2" in small.note
+    assert small.certify_solution(X, K @ X, a, x)[1].ok

@@ -25,11 +25,23 @@
 void verify33_limits(int *kmax) { *kmax = VMAX; }
 
 /* Eigenvalues of the symmetric A (k x k, destroyed) into lam, eigenvectors as the columns of V
- * (if V is not NULL). 0 on success, 1 if the off-diagonal part did not vanish (or non-finite). */
+ * (if V is not NULL). 0 on success, 1 if an entry is not finite or the off-diagonal part did
+ * not vanish. A is first scaled by a power of two to max |a_ij| in [0.5, 1) (exact), so that
+ * the sums of squares of the convergence test neither underflow nor overflow. */
 static int jacobi(double *A, int k, double *lam, double *V) {
     if (V) {
         memset(V, 0, sizeof(double) * k * k);
         for (int i = 0; i < k; i++) V[i * k + i] = 1.0;
+    }
+    double amax = 0.0;
+    for (int i = 0; i < k * k; i++) {
+        if (!isfinite(A[i])) return 1;
+        if (fabs(A[i]) > amax) amax = fabs(A[i]);
+    }
+    int e = 0;
+    if (amax > 0.0) {
+        frexp(amax, &e);
+        for (int i = 0; i < k * k; i++) A[i] = ldexp(A[i], -e);
     }
     for (int sweep = 0; sweep <= JACOBI_SWEEPS; sweep++) {
         double off = 0.0, total = 0.0;
@@ -68,7 +80,7 @@ static int jacobi(double *A, int k, double *lam, double *V) {
                     }
             }
     }
-    for (int i = 0; i < k; i++) lam[i] = A[i * k + i];
+    for (int i = 0; i < k; i++) lam[i] = ldexp(A[i * k + i], e);
     return 0;
 }
 
@@ -133,11 +145,12 @@ int verify33(int n, int m, int k, int nr, const double *Phi, const double *C, co
         for (int j = 0; j < nv; j++) s += row[j] * v[j];
         M[i] = s;
     }
-    double decrease = M[0];
+    double decrease = M[0]; /* min diag(M); a NaN stays (as NumPy's min): it fails the check */
     int positive = 1;
     for (int i = 0; i < k; i++) {
-        if (M[i * k + i] < decrease) decrease = M[i * k + i];
-        if (!(M[i * k + i] > 0.0)) positive = 0;
+        double d = M[i * k + i];
+        if (isnan(d) || d < decrease) decrease = d;
+        if (!(d > 0.0)) positive = 0;
     }
     if (positive) {
         for (int i = 0; i < k; i++) dinv[i] = 1.0 / sqrt(M[i * k + i]);
@@ -160,7 +173,7 @@ int verify33(int n, int m, int k, int nr, const double *Phi, const double *C, co
             for (int j = 0; j < n; j++) s += Xs[i * n + j] * w[j];
             val += w[i] * s;
         }
-        if (val > worst) worst = val;
+        if (isnan(val) || val > worst) worst = val; /* a NaN row stays (as NumPy's max) */
     }
     margins[0] = decrease;
     margins[1] = 1.0 - worst;

@@ -67,7 +67,8 @@ def _ptr(a: np.ndarray) -> object:
 
 
 class CompiledMargins:
-    """The margins of candidates (X, Y, α) at a point, for one plant (buffers allocated once).
+    """The margins of candidates (X, Y, α) at a point, for one plant (buffers allocated once:
+    not to be called from two threads at once).
 
     Parameters
     ----------
@@ -80,7 +81,12 @@ class CompiledMargins:
     """
 
     def __init__(self, lib: ctypes.CDLL, Phi: FloatArray, C: FloatArray, D: FloatArray, n: int, m: int, k: int) -> None:
-        if C.shape[0] < 1:
+        r = C.shape[0] if np.ndim(C) == 2 else 0
+        want = {"Phi": (k * k, n * n + m * n + 1), "C": (r, n), "D": (r, m)}
+        for name, a in (("Phi", Phi), ("C", C), ("D", D)):
+            if np.shape(a) != want[name]:
+                raise ValueError(f"CompiledMargins: {name} must have shape {want[name]}, got {np.shape(a)}")
+        if r < 1:
             raise ValueError("CompiledMargins needs at least one row")
         if max(n, k) > largest_matrix(lib):
             raise ValueError(f"matrices of size {max(n, k)} exceed the compiled verifier's {largest_matrix(lib)}")
@@ -103,6 +109,10 @@ class CompiledMargins:
     ) -> tuple[int, FloatArray, FloatArray]:
         """(code, K, X⁻¹) (copies); ``self.margins`` then holds decrease, row, shape and
         inclusion (the last only if a point is given) when code is :data:`OK`."""
+        n, m = self.n, self.m
+        if np.shape(X) != (n, n) or np.shape(Y) != (m, n) or (point is not None and np.shape(point) != (n,)):
+            raise ValueError(f"CompiledMargins: X, Y and the point must have shapes {(n, n)}, {(m, n)}, {(n,)}; got "
+                             f"{np.shape(X)}, {np.shape(Y)}, {None if point is None else np.shape(point)}")  # fmt: skip
         self._X[...] = X
         self._Y[...] = Y
         if point is not None:

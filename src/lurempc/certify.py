@@ -244,7 +244,8 @@ class OnlineVerifier:
     :meth:`certify_solution` runs in compiled code where a C compiler exists
     (:mod:`lurempc._verify33`: one call, Jacobi eigenvalues, no code shared with any
     solver; ``note`` says which path is used), else, or if its eigenvalue iteration does
-    not converge, with NumPy and LAPACK.
+    not converge, with NumPy and LAPACK. The compiled path reuses buffers of the verifier:
+    one verifier is not to be shared between threads (a controller owns its own).
 
     Parameters
     ----------
@@ -270,8 +271,14 @@ class OnlineVerifier:
         self._C, self._D = np.array(C, dtype=float), np.array(D, dtype=float)
         self._compiled: _verify33.CompiledMargins | None = None
         lib, self.note = _verify33.load_library()
-        if lib is not None and self._C.shape[0] >= 1 and max(n, self._k) <= _verify33.largest_matrix(lib):
-            self._compiled = _verify33.CompiledMargins(lib, self._Phi, self._C, self._D, n, m, self._k)
+        if lib is not None:
+            if self._C.shape[0] < 1:
+                self.note = "NumPy and LAPACK (no rows: the compiled verifier needs one)"
+            elif max(n, self._k) > _verify33.largest_matrix(lib):
+                self.note = (f"NumPy and LAPACK ((26) has size {self._k}, the compiled verifier takes at most "
+                             f"{_verify33.largest_matrix(lib)})")  # fmt: skip
+            else:
+                self._compiled = _verify33.CompiledMargins(lib, self._Phi, self._C, self._D, n, m, self._k)
 
     def certify(self, X: FloatArray, K: FloatArray, alpha: float, point: FloatArray | None = None) -> Certificate:
         """``certify(system, constraints, X, K, α, τ, Q_half=, R_half=, point=)``."""

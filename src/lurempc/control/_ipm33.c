@@ -121,7 +121,7 @@ static void matmul(const double *restrict A, const double *restrict B, double *r
     }
 }
 
-/* W = Li A Li' (Li lower triangular, A symmetric), symmetrised. T: k^2 scratch. */
+/* W = Li A Li' (Li lower triangular, A symmetric): the lower triangle, mirrored. T: k^2 scratch. */
 static void congruence_lower(const double *restrict Li, const double *restrict A, double *restrict W,
                              double *restrict T, int k) {
     for (int i = 0; i < k; i++) { /* T = Li A : row i uses Li[i, 0..i] */

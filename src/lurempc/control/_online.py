@@ -150,7 +150,8 @@ def _p90(values: deque[float]) -> float:
 
 class StepTimer:
     """Timing estimates of the deadline mode: per iteration of each solver, each solver's fixed
-    cost before its iterations (building and setting up a rebuilt problem), and verify-and-issue.
+    cost outside its iterations (building and setting up a rebuilt problem; the compiled IPM's
+    data mapping before and after its C call), and verify-and-issue.
 
     The percentiles are updated when a time is added, so reading them costs nothing.
     """
@@ -164,7 +165,7 @@ class StepTimer:
         self._post_p90 = 0.0
 
     def add_solve(self, solver: str, elapsed: float, iterations: int, setup: float = 0.0) -> None:
-        """One solve: ``elapsed`` in all, of which ``setup`` before the first iteration."""
+        """One solve: ``elapsed`` in all, of which ``setup`` outside the iterations."""
         if iterations > 0:
             window = self._iter.setdefault(solver, deque(maxlen=TIMING_WINDOW))
             window.append(max(elapsed - setup, 0.0) / iterations)
@@ -182,7 +183,7 @@ class StepTimer:
         return self._iter_p90.get(solver, 0.0)
 
     def setup(self, solver: str) -> float:
-        """The 90th percentile of the solver's time before its first iteration (0 before any solve)."""
+        """The 90th percentile of the solver's time outside its iterations (0 before any solve)."""
         return self._setup_p90.get(solver, 0.0)
 
     def post(self) -> float:
