@@ -25,8 +25,9 @@ N_STATES = 6  # sampled states of the Theorem 2 region (half on its boundary)
 @pytest.fixture(scope="module")
 def lib():
     lib, note = load_library()
-    if lib is None:
+    if lib is None and _cache.c_compiler() is None:
         pytest.skip(f"no compiled IPM here: {note}")
+    assert lib is not None, note  # a compiler exists: a failed build is a failure, not a skip
     return lib
 
 
