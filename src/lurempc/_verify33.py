@@ -78,6 +78,14 @@ class CompiledMargins:
         (26) as a linear map of [vec X, vec KX, α].
     C, D : arrays, shapes (r, n), (r, m), r ≥ 1
         The rows (constraints and the sector's range).
+    n, m, k : int
+        States, inputs, and the size of (26).
+
+    Raises
+    ------
+    ValueError
+        If a shape differs from the above, there is no row, or n or k exceeds
+        :func:`largest_matrix`.
     """
 
     def __init__(self, lib: ctypes.CDLL, Phi: FloatArray, C: FloatArray, D: FloatArray, n: int, m: int, k: int) -> None:

@@ -410,8 +410,8 @@ static int factorize(work *w) {
 }
 
 /* G_j = RZ' F_j LiS' for every nonzero F_bj of block b, then M += <G_i, G_j>.
- * The nb_j matrices of the block's variables are laid out row by row across variables
- * ([row][variable][column]) so that the product with RZ' runs over rows of length nb_j k_b,
+ * The matrices of the block's nv variables are laid out row by row across the variables
+ * ([row][variable][column]) so that the product with RZ' runs over rows of length nv k_b,
  * then transposed to one contiguous k_b x k_b matrix per variable for the Gram dots. */
 static void gram_block(work *w, int b) {
     int kb = w->k[b], n2 = kb * kb, o = w->off[b], N = w->N;
