@@ -102,8 +102,8 @@ def test_tau_slope_is_the_derivative_of_the_optimum(arm, tau):
     kw = dict(theorem="Theorem 2", Q=arm.Q, R=arm.R, alpha_max=5.0)
     d, slope = ellipsoid_design.design_and_slope(arm.system, arm.constraints, tau=tau, searching=True, **kw)
     h = 1e-3 * tau
-    up = ellipsoid_design.max_volume_design(arm.system, arm.constraints, tau=tau + h, **kw).log_det
-    down = ellipsoid_design.max_volume_design(arm.system, arm.constraints, tau=tau - h, **kw).log_det
+    up = ellipsoid_design.design_and_slope(arm.system, arm.constraints, tau=tau + h, **kw)[0].log_det
+    down = ellipsoid_design.design_and_slope(arm.system, arm.constraints, tau=tau - h, **kw)[0].log_det
     assert slope == pytest.approx((up - down) / (2 * h), rel=SLOPE_RTOL, abs=1e-4)
     assert d.certificate.ok
 

@@ -24,7 +24,7 @@ from ._conic_design import ConicAnswer, riccati_coordinates, solve_max_volume
 from .result import FeedbackDesign
 
 __all__ = [
-    "max_volume_design", "design_and_slope", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
+    "design_and_slope", "search_tau", "check_design_problem", "check_alpha_max", "check_bracket",
     "DEFAULT_TAU_BRACKET", "MAX_TAU_BRACKET", "ROW_SAFETY", "restore_rows", "initial_scaling", "Candidate",
     "candidate", "best_of_two_solves", "one_or_two_solves", "solve_in", "in_coordinates", "checked_answer",
     "answer_gain",
@@ -66,25 +66,6 @@ def check_design_problem(system: object, constraints: object, what: str) -> Cons
     effective = check_problem(system, constraints, what=what)
     system.require_stabilizable(what)  # type: ignore[attr-defined]
     return effective
-
-
-def max_volume_design(
-    system: LureSystem,
-    constraints: Constraints,
-    *,
-    tau: float,
-    theorem: str,
-    Q: FloatArray | None = None,
-    R: FloatArray | None = None,
-    alpha_max: float | None = None,
-    solver_options: dict[str, Any] | None = None,
-    searching: bool = False,
-) -> FeedbackDesign:
-    """Solve (16) or (31) for a fixed τ, verify, and return the design (see :func:`design_and_slope`)."""
-    return design_and_slope(
-        system, constraints, tau=tau, theorem=theorem, Q=Q, R=R, alpha_max=alpha_max,
-        solver_options=solver_options, searching=searching,
-    )[0]  # fmt: skip
 
 
 def design_and_slope(

@@ -8,7 +8,7 @@ from .._solver import check_solver_options
 from .._validation import positive_scalar
 from ..constraints import Constraints
 from ..system import LureSystem
-from ._ellipsoid_design import check_design_problem, max_volume_design
+from ._ellipsoid_design import check_design_problem, design_and_slope
 from .quality import warn_if_poor
 from .result import FeedbackDesign
 
@@ -74,6 +74,6 @@ def design_linear_feedback(
     check_design_problem(system, constraints, "Theorem 1")
     check_solver_options(solver_options)
     t = TAU_DEFAULT if tau is None else positive_scalar("tau", tau)
-    design = max_volume_design(system, constraints, tau=t, theorem="Theorem 1", solver_options=solver_options)
+    design = design_and_slope(system, constraints, tau=t, theorem="Theorem 1", solver_options=solver_options)[0]
     warn_if_poor(design.coverage(), "Theorem 1")
     return design

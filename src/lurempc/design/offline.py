@@ -52,8 +52,8 @@ from ._ellipsoid_design import (
     check_alpha_max,
     check_design_problem,
     checked_answer,
+    design_and_slope,
     in_coordinates,
-    max_volume_design,
 )
 from .result import FeedbackDesign
 
@@ -172,7 +172,7 @@ def design_offline_table(
     amax = check_alpha_max(alpha_max)
     check_solver_options(solver_options)
     with progress_bar("Algorithm 1 (offline table)", N, enabled=as_bool("progress", progress)) as bar:
-        outer = max_volume_design(
+        outer, _ = design_and_slope(
             system,
             constraints,
             tau=tau_,
