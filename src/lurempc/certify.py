@@ -313,13 +313,21 @@ class OnlineVerifier:
         lam, V = np.linalg.eigh(Xs)
         if not lam[0] > 0.0:
             return None
-        K = Y @ ((V / lam) @ V.T)
-        cert, Xinv = self._margins(Xs, K, float(alpha), point, (lam, V))
-        return K, cert, Xinv  # type: ignore[return-value]
+        Xinv = (V / lam) @ V.T
+        K = Y @ Xinv
+        cert, _ = self._margins(Xs, K, float(alpha), point, (lam, V), Xinv)
+        return K, cert, Xinv
 
     def _margins(
-        self, X: FloatArray, K: FloatArray, alpha: float, point: FloatArray | None, eig: tuple[FloatArray, FloatArray]
+        self,
+        X: FloatArray,
+        K: FloatArray,
+        alpha: float,
+        point: FloatArray | None,
+        eig: tuple[FloatArray, FloatArray],
+        Xinv: FloatArray | None = None,
     ) -> tuple[Certificate, FloatArray | None]:
+        """The margins of (X, K, α); X⁻¹ from ``eig`` unless given (None if X is not ≻ 0)."""
         M = (self._Phi @ np.concatenate((X.ravel(), (K @ X).ravel(), (alpha,)))).reshape(self._k, self._k)
         d = M.diagonal()
         if np.all(d > 0.0):
@@ -331,7 +339,8 @@ class OnlineVerifier:
         shape = float(lam[0])
         W = self._C + self._D @ K
         rows = np.einsum("ij,jk,ik->i", W, X, W)
-        Xinv = (V / lam) @ V.T if shape > 0 else None
+        if Xinv is None and shape > 0:
+            Xinv = (V / lam) @ V.T
         inclusion = None
         if point is not None:
             inclusion = 1.0 - float(np.sum((point @ V) ** 2 / lam)) if shape > 0 else -np.inf

@@ -275,10 +275,11 @@ class IPM33:
         iterating = time.perf_counter() - t0
         status, detail = IPM_STATUS.get(self._info.status, ("solver_error", "unknown"))
         bad = self._lib.ipm_map(*self._from_hat, *self._answer_ptrs, 0.0, scale, self._v_ptr)  # σ from_hat ẑ
+        if bad:
+            total = time.perf_counter() - t_enter
+            return ConicSolution("solver_error", None, None, None, total, int(self._info.iterations), detail,
+                                 total - iterating)  # fmt: skip
         v = self._v.copy()  # [vec X, vec Y, α], the caller's to keep
         X, Y = v[: n * n].reshape(n, n), v[n * n : -1].reshape(m, n)
         total = time.perf_counter() - t_enter  # the mapping before and after the C call: the "setup"
-        if bad:
-            return ConicSolution("solver_error", None, None, None, total, int(self._info.iterations), detail,
-                                 total - iterating)  # fmt: skip
         return ConicSolution(status, X, Y, float(v[-1]), total, int(self._info.iterations), detail, total - iterating)
