@@ -180,6 +180,16 @@ def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
     return time.perf_counter() - t0, out
 
 
+def _against_plain(
+    library: Callable[[], float], plain: Callable[[bool], float], per_row: bool
+) -> dict[str, Callable[[], float]]:
+    """The cases of one problem: the library, ``plain(stacked=True)`` and, with ``per_row``, ``plain(False)``."""
+    cases = {"library": library, "stacked": lambda: plain(True)}
+    if per_row:
+        cases["per row"] = lambda: plain(False)
+    return cases
+
+
 def design_cases(pl: Plant, per_row: bool) -> dict[str, dict[str, Callable[[], float]]]:
     s, c = pl.system, pl.constraints
     cases: dict[str, dict[str, Callable[[], float]]] = {
@@ -233,10 +243,7 @@ def tau_search_case(pl: Plant, per_row: bool) -> dict[str, Callable[[], float]]:
         taus = tried or list(np.logspace(-2, 2, 21))
         return max(_or_minus_inf(lambda t=t: plain_design(pl, t, stacked=stacked, cost=True)) for t in taus)
 
-    cases = {"library": library, "stacked": lambda: plain(True)}
-    if per_row:
-        cases["per row"] = lambda: plain(False)
-    return cases
+    return _against_plain(library, plain, per_row)
 
 
 def plain_search(pl: Plant, stacked: bool) -> float:
@@ -268,13 +275,11 @@ def plain_search(pl: Plant, stacked: bool) -> float:
 def own_search_case(pl: Plant, per_row: bool) -> dict[str, Callable[[], float]]:
     """The library's τ search against the plain scripts' own grid-and-Brent search."""
     s, c = pl.system, pl.constraints
-    cases = {
-        "library": lambda: lm.design_terminal_region(s, c, pl.Q, pl.R, alpha_max=ALPHA_MAX).log_det,
-        "stacked": lambda: plain_search(pl, stacked=True),
-    }
-    if per_row:
-        cases["per row"] = lambda: plain_search(pl, stacked=False)
-    return cases
+    return _against_plain(
+        lambda: lm.design_terminal_region(s, c, pl.Q, pl.R, alpha_max=ALPHA_MAX).log_det,
+        lambda stacked: plain_search(pl, stacked=stacked),
+        per_row,
+    )
 
 
 def table_case(pl: Plant, per_row: bool, n_ellipsoids: int = 15) -> dict[str, Callable[[], float]]:
@@ -296,10 +301,7 @@ def table_case(pl: Plant, per_row: bool, n_ellipsoids: int = 15) -> dict[str, Ca
             a, X_prev = plain_step(pl, TAU_2, xj, X_prev, stacked=stacked)
         return a
 
-    cases = {"library": library, "stacked": lambda: plain(True)}
-    if per_row:
-        cases["per row"] = lambda: plain(False)
-    return cases
+    return _against_plain(library, plain, per_row)
 
 
 def online_case(pl: Plant, per_row: bool) -> tuple[dict[str, Callable[[], float]], Callable[[], None]]:
@@ -321,10 +323,7 @@ def online_case(pl: Plant, per_row: bool) -> tuple[dict[str, Callable[[], float]
     def plain(stacked: bool) -> float:
         return plain_step(pl, TAU_2, 0.97 ** k[0] * x0, stacked=stacked)[0]
 
-    cases = {"library": library, "stacked": lambda: plain(True)}
-    if per_row:
-        cases["per row"] = lambda: plain(False)
-    return cases, advance
+    return _against_plain(library, plain, per_row), advance
 
 
 # -- the run ------------------------------------------------------------------------------
